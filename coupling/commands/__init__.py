@@ -1,0 +1,1 @@
+"""Sub-commands of ``gearsig``; each module has ``register(subparsers)``."""

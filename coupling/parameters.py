@@ -1,0 +1,34 @@
+"""The whole drive train's parameters: gearbox + generator + grid, with their provenance."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from electrical.parameters import GeneratorParameters, GridParameters
+from mbs_models.parameters import GearboxParameters
+from mbs_models.validation import ParameterError
+
+
+@dataclass(frozen=True)
+class DrivetrainParameters:
+    """Everything a drive-train run needs to know about the hardware.
+
+    name : preset or file name;  citation : where the values come from
+    assumed : configuration paths of values the source does not give and that were assumed
+    notes : readings and choices worth telling the user (printed by ``gearsig describe``)
+    """
+
+    name: str
+    citation: str
+    generator: GeneratorParameters
+    grid: GridParameters
+    gearbox: GearboxParameters
+    assumed: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        for field_name, cls in (("generator", GeneratorParameters), ("grid", GridParameters),
+                                ("gearbox", GearboxParameters)):
+            if not isinstance(getattr(self, field_name), cls):
+                raise ParameterError(field_name, getattr(self, field_name), f"must be a {cls.__name__}")
+        object.__setattr__(self, "assumed", tuple(self.assumed))
+        object.__setattr__(self, "notes", tuple(self.notes))

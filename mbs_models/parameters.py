@@ -1,0 +1,381 @@
+"""Parameters of a simple planetary stage (ring, sun, N planets, carrier).
+
+Frozen dataclasses, SI units (m, kg, rad, N/m, Pa). Each class validates
+itself in ``__post_init__``; a refusal is a :class:`ParameterError` whose path
+is relative to the class (``sun.base_radius``), and the configuration loader
+puts the file's path in front of it (``gearbox.sun.base_radius``).
+
+Derived quantities (ratio, pressure angles, contact ratios, K_min, inertias,
+mesh damping) are never stored: :func:`stage_properties` computes them.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import geometry
+from .mesh import mesh_damping_ring_planet, mesh_damping_sun_planet
+from .validation import (ParameterError, require_choice, require_finite, require_non_negative,
+                         require_positive, require_positive_int)
+
+MESH_WAVEFORMS = ("rectangular", "fourier", "smoothed", "constant")
+MESH_PHASINGS = ("in_phase", "geometric")
+CONTACT_LAWS = ("linear", "contact_loss")
+TRANSMISSION_ERROR_FORMS = ("paper", "kinematic")
+
+
+def _prefixed(prefix: str, error: ParameterError) -> ParameterError:
+    return ParameterError(f"{prefix}.{error.path}", error.value, error.rule)
+
+
+@dataclass(frozen=True)
+class GearWheel:
+    """One gear wheel (Table II column).
+
+    teeth : number of teeth Z
+    base_radius : rb [m]
+    tip_radius : ra, addendum radius [m] (for the internal ring: its tip circle, > rb)
+    equivalent_mass : J / rb² [kg], as Table II gives it; J follows from it
+    mass : translational mass [kg] for the planar model; None = solid disc 2 J / rb²
+    """
+
+    teeth: int
+    base_radius: float
+    tip_radius: float
+    equivalent_mass: float
+    mass: float | None = None
+
+    def __post_init__(self):
+        require_positive_int("teeth", self.teeth)
+        require_positive("base_radius", self.base_radius)
+        require_positive("tip_radius", self.tip_radius)
+        if self.tip_radius <= self.base_radius:
+            raise ParameterError("tip_radius", self.tip_radius,
+                                 f"must be greater than the base radius {self.base_radius!r} m")
+        require_positive("equivalent_mass", self.equivalent_mass)
+        if self.mass is not None:
+            require_positive("mass", self.mass)
+
+    @property
+    def inertia(self) -> float:
+        """Rotational inertia J = (J/rb²)·rb² [kg·m²]."""
+        return geometry.inertia_from_equivalent_mass(self.equivalent_mass, self.base_radius)
+
+    @property
+    def translational_mass(self) -> float:
+        """Mass [kg] for translation: given, or a solid disc 2 J / rb² (SPEC.md section 2)."""
+        return self.mass if self.mass is not None else 2.0 * self.equivalent_mass
+
+
+@dataclass(frozen=True)
+class Carrier:
+    """The planet carrier.
+
+    equivalent_mass : J_c / a² [kg] (Table II, radius = centre distance a)
+    mass : translational mass [kg] for the planar model; None = 2 J_c / a²
+    """
+
+    equivalent_mass: float
+    mass: float | None = None
+
+    def __post_init__(self):
+        require_positive("equivalent_mass", self.equivalent_mass)
+        if self.mass is not None:
+            require_positive("mass", self.mass)
+
+
+@dataclass(frozen=True)
+class Material:
+    """Tooth material and face width, used by eq. (23) for K_min.
+
+    youngs_modulus : E [Pa];  poisson_ratio : ν [-];  face_width : L [m]
+    """
+
+    youngs_modulus: float = 206e9
+    poisson_ratio: float = 0.3
+    face_width: float = 0.020
+
+    def __post_init__(self):
+        require_positive("youngs_modulus", self.youngs_modulus)
+        nu = require_finite("poisson_ratio", self.poisson_ratio)
+        if not 0.0 <= nu < 0.5:
+            raise ParameterError("poisson_ratio", nu, "must be in [0, 0.5)")
+        require_positive("face_width", self.face_width)
+
+
+@dataclass(frozen=True)
+class MeshSettings:
+    """Mesh law of every sun–planet and ring–planet contact (SPEC.md section 3).
+
+    k_min : single-pair stiffness [N/m]; None = from the material, eq. (23)
+    contact_ratio_sp, contact_ratio_rp : ε [-]; None = from the geometry, eq. (22)
+    waveform : 'rectangular' (K_min / 2 K_min, duty ε − 1), 'fourier' (eq. (20)
+        truncated to ``harmonics``), 'smoothed' (rectangle with transitions of
+        ``smoothing`` mesh cycles), 'constant' (ε K_min: the paper's Fig. 7c)
+    harmonics : number of harmonics of the 'fourier' waveform
+    smoothing : transition width of the 'smoothed' waveform [mesh cycles]
+    phasing : 'in_phase' (all meshes in phase: the paper) or 'geometric'
+        (Parker and Lin 2004, from planet angles and tooth counts)
+    contact_law : 'linear' (force may change sign: the paper) or 'contact_loss'
+        (no force while the deflection is negative)
+    damping_ratio : ζ of eqs. (18)-(19) [-]
+    """
+
+    k_min: float | None = None
+    contact_ratio_sp: float | None = None
+    contact_ratio_rp: float | None = None
+    waveform: str = "fourier"
+    harmonics: int = 10
+    smoothing: float = 0.05
+    phasing: str = "in_phase"
+    contact_law: str = "linear"
+    damping_ratio: float = 0.07
+
+    def __post_init__(self):
+        if self.k_min is not None:
+            require_positive("k_min", self.k_min)
+        for name in ("contact_ratio_sp", "contact_ratio_rp"):
+            value = getattr(self, name)
+            if value is not None:
+                require_finite(name, value)
+                if value < 1.0:
+                    raise ParameterError(name, value, "contact ratio must be >= 1 (at least one pair in contact)")
+                if value > 2.0:
+                    raise ParameterError(name, value, "contact ratio must be <= 2 for the K_min/2 K_min mesh law")
+        require_choice("waveform", self.waveform, MESH_WAVEFORMS)
+        require_positive_int("harmonics", self.harmonics)
+        smoothing = require_positive("smoothing", self.smoothing)
+        if smoothing >= 0.5:
+            raise ParameterError("smoothing", smoothing, "must be < 0.5 mesh cycles")
+        require_choice("phasing", self.phasing, MESH_PHASINGS)
+        require_choice("contact_law", self.contact_law, CONTACT_LAWS)
+        require_non_negative("damping_ratio", self.damping_ratio)
+
+
+@dataclass(frozen=True)
+class TransmissionError:
+    """Transmission-error amplitudes e_b [m] and phases [rad] of eq. (17).
+
+    form : 'paper' (eq. (17) with absolute gear angles, as the paper uses it)
+        or 'kinematic' (each error follows its gear's angle relative to the
+        carrier and to the planet's position: what physically happens)
+    """
+
+    amplitude_sun: float = 10e-9
+    amplitude_planet: float = 10e-9
+    amplitude_ring: float = 10e-9
+    phase_sun: float = 0.0
+    phase_planet: float = 0.0
+    phase_ring: float = 0.0
+    form: str = "paper"
+
+    def __post_init__(self):
+        for name in ("amplitude_sun", "amplitude_planet", "amplitude_ring"):
+            require_non_negative(name, getattr(self, name))
+        for name in ("phase_sun", "phase_planet", "phase_ring"):
+            require_finite(name, getattr(self, name))
+        require_choice("form", self.form, TRANSMISSION_ERROR_FORMS)
+
+
+@dataclass(frozen=True)
+class GearboxParameters:
+    """A single planetary stage with fixed ring: carrier = input, sun = output.
+
+    centre_distance : carrier arm a [m] (Table II's 39.55 mm); builders that
+        start from a pressure angle use :func:`centre_distance_from_pressure_angle`.
+    planet_angles : ψ_n of each planet on the carrier [rad]
+    accept_assembly_mismatch : keep planet angles that do not assemble
+        ((Z_s + Z_r) ψ_n / 2π not an integer), as the paper does with 120°
+    base_pitch_tolerance : allowed relative difference of base pitches of
+        meshing gears (Table II differs by 0.05 %)
+    """
+
+    sun: GearWheel
+    planet: GearWheel
+    ring: GearWheel
+    carrier: Carrier
+    centre_distance: float
+    planet_angles: tuple[float, ...]
+    accept_assembly_mismatch: bool = False
+    material: Material = field(default_factory=Material)
+    mesh: MeshSettings = field(default_factory=MeshSettings)
+    transmission_error: TransmissionError = field(default_factory=TransmissionError)
+    base_pitch_tolerance: float = 1e-3
+
+    def __post_init__(self):
+        for name, cls in (("sun", GearWheel), ("planet", GearWheel), ("ring", GearWheel),
+                          ("carrier", Carrier), ("material", Material), ("mesh", MeshSettings),
+                          ("transmission_error", TransmissionError)):
+            if not isinstance(getattr(self, name), cls):
+                raise ParameterError(name, getattr(self, name), f"must be a {cls.__name__}")
+        object.__setattr__(self, "planet_angles", tuple(float(a) for a in self.planet_angles))
+        require_positive("base_pitch_tolerance", self.base_pitch_tolerance)
+        self._check_teeth()
+        self._check_base_pitches()
+        self._check_centre_distance()
+        self._check_planets()
+        self._check_contact_ratios()
+
+    def _check_teeth(self):
+        z_s, z_p, z_r = self.sun.teeth, self.planet.teeth, self.ring.teeth
+        if z_r != z_s + 2 * z_p:
+            raise ParameterError("ring.teeth", z_r,
+                                 f"a simple planetary stage closes only with Z_r = Z_s + 2 Z_p = "
+                                 f"{z_s} + 2·{z_p} = {z_s + 2 * z_p}")
+
+    def _check_base_pitches(self):
+        pitch_sun = geometry.base_pitch(self.sun.base_radius, self.sun.teeth)
+        for name in ("planet", "ring"):
+            wheel = getattr(self, name)
+            pitch = geometry.base_pitch(wheel.base_radius, wheel.teeth)
+            if abs(pitch / pitch_sun - 1.0) > self.base_pitch_tolerance:
+                raise ParameterError(
+                    f"{name}.base_radius", wheel.base_radius,
+                    f"base pitch 2π rb/Z = {pitch * 1e3:.4f} mm differs from the sun's "
+                    f"{pitch_sun * 1e3:.4f} mm by more than base_pitch_tolerance = {self.base_pitch_tolerance:g} "
+                    f"(meshing gears must share the base pitch)")
+
+    def _check_centre_distance(self):
+        a = require_positive("centre_distance", self.centre_distance)
+        reach_sp = self.sun.base_radius + self.planet.base_radius
+        if a <= reach_sp:
+            raise ParameterError("centre_distance", a,
+                                 f"must exceed rb_sun + rb_planet = {reach_sp!r} m (the sun-planet line of "
+                                 f"action needs cos α = (rb_s + rb_p)/a < 1)")
+        reach_rp = self.ring.base_radius - self.planet.base_radius
+        if a <= reach_rp:
+            raise ParameterError("centre_distance", a,
+                                 f"must exceed rb_ring - rb_planet = {reach_rp!r} m (the ring-planet line of "
+                                 f"action needs cos α = (rb_r − rb_p)/a < 1)")
+        if self.ring.base_radius <= self.planet.base_radius + self.sun.base_radius:
+            raise ParameterError("ring.base_radius", self.ring.base_radius,
+                                 "must exceed rb_sun + rb_planet: the planets must fit between sun and ring")
+
+    def _check_planets(self):
+        angles = np.asarray(self.planet_angles)
+        if angles.size < 1:
+            raise ParameterError("planet_angles", self.planet_angles, "needs at least one planet")
+        for i, a in enumerate(self.planet_angles):
+            require_finite(f"planet_angles[{i}]", a)
+        wrapped = np.sort(np.mod(angles, 2 * math.pi))
+        if angles.size > 1:
+            gaps = np.diff(np.append(wrapped, wrapped[0] + 2 * math.pi))
+            smallest = float(gaps.min())
+            clearance = 2.0 * self.centre_distance * math.sin(smallest / 2.0)
+            if clearance <= 2.0 * self.planet.tip_radius:
+                raise ParameterError(
+                    "planet_angles", tuple(round(math.degrees(a), 6) for a in self.planet_angles),
+                    f"planets overlap: neighbours {math.degrees(smallest):.3f}° apart are {clearance * 1e3:.3f} mm "
+                    f"centre to centre, less than a tip diameter {2e3 * self.planet.tip_radius:.3f} mm")
+        mismatch = geometry.assembly_mismatch(self.sun.teeth, self.ring.teeth, angles)
+        if np.any(np.abs(mismatch) > 1e-6) and not self.accept_assembly_mismatch:
+            nearest = geometry.nearest_assemblable_angles(self.sun.teeth, self.ring.teeth, angles)
+            raise ParameterError(
+                "planet_angles", tuple(round(math.degrees(a), 6) for a in self.planet_angles),
+                f"the planets cannot be assembled at these angles: (Z_s + Z_r)·ψ/360° must be an integer "
+                f"(Z_s + Z_r = {self.sun.teeth + self.ring.teeth}); nearest assemblable angles: "
+                f"{', '.join(f'{math.degrees(a):.4f}' for a in nearest)} deg; or set "
+                f"accept_assembly_mismatch = true to keep them")
+
+    def _check_contact_ratios(self):
+        props = stage_geometry(self)
+        for name, value in (("contact_ratio_sp", props.contact_ratio_sp), ("contact_ratio_rp", props.contact_ratio_rp)):
+            if value < 1.0:
+                raise ParameterError(
+                    f"mesh.{name}", round(value, 6),
+                    "contact ratio from eq. (22) is below 1: the tip radii are too small for continuous "
+                    "contact at this centre distance")
+
+    @property
+    def number_of_planets(self) -> int:
+        return len(self.planet_angles)
+
+
+@dataclass(frozen=True)
+class StageGeometry:
+    """Derived geometry of a stage (computed by :func:`stage_geometry`, never stored in parameters)."""
+
+    ratio: float  # ω_s/ω_c from teeth, eq. (11)
+    ratio_base_radii: float  # ω_s/ω_c at zero deflection, 1 + rb_r/rb_s
+    pressure_angle_sp: float  # rad
+    pressure_angle_rp: float  # rad
+    base_pitch_sun: float  # m
+    base_pitch_planet: float
+    base_pitch_ring: float
+    contact_ratio_sp: float
+    contact_ratio_rp: float
+    k_min: float  # N/m
+    assembly_mismatch_cycles: tuple[float, ...]
+    nearest_assemblable_angles: tuple[float, ...]  # rad
+
+
+def stage_geometry(gearbox: GearboxParameters) -> StageGeometry:
+    """Derived geometry of a stage: eq. (11), operating pressure angles, base pitches, eq. (22), eq. (23)."""
+    sun, planet, ring, a = gearbox.sun, gearbox.planet, gearbox.ring, gearbox.centre_distance
+    alpha_sp = geometry.pressure_angle_external(sun.base_radius, planet.base_radius, a)
+    alpha_rp = geometry.pressure_angle_internal(ring.base_radius, planet.base_radius, a)
+    pitch_sun = geometry.base_pitch(sun.base_radius, sun.teeth)
+    pitch_planet = geometry.base_pitch(planet.base_radius, planet.teeth)
+    pitch_ring = geometry.base_pitch(ring.base_radius, ring.teeth)
+    mesh = gearbox.mesh
+    # eq. (22) wants one base pitch per pair: the pair's mean.
+    eps_sp = mesh.contact_ratio_sp if mesh.contact_ratio_sp is not None else geometry.contact_ratio(
+        sun.tip_radius, sun.base_radius, planet.tip_radius, planet.base_radius, a, alpha_sp,
+        0.5 * (pitch_sun + pitch_planet), internal=False)
+    eps_rp = mesh.contact_ratio_rp if mesh.contact_ratio_rp is not None else geometry.contact_ratio(
+        planet.tip_radius, planet.base_radius, ring.tip_radius, ring.base_radius, a, alpha_rp,
+        0.5 * (pitch_ring + pitch_planet), internal=True)
+    material = gearbox.material
+    k_min = mesh.k_min if mesh.k_min is not None else geometry.hertzian_min_mesh_stiffness(
+        material.youngs_modulus, material.poisson_ratio, material.face_width)
+    angles = np.asarray(gearbox.planet_angles)
+    return StageGeometry(
+        ratio=geometry.speed_ratio_from_teeth(sun.teeth, ring.teeth),
+        ratio_base_radii=geometry.speed_ratio_from_base_radii(sun.base_radius, ring.base_radius),
+        pressure_angle_sp=alpha_sp, pressure_angle_rp=alpha_rp,
+        base_pitch_sun=pitch_sun, base_pitch_planet=pitch_planet, base_pitch_ring=pitch_ring,
+        contact_ratio_sp=eps_sp, contact_ratio_rp=eps_rp, k_min=k_min,
+        assembly_mismatch_cycles=tuple(float(m) for m in geometry.assembly_mismatch(sun.teeth, ring.teeth, angles)),
+        nearest_assemblable_angles=tuple(float(x) for x in geometry.nearest_assemblable_angles(
+            sun.teeth, ring.teeth, angles)),
+    )
+
+
+@dataclass(frozen=True)
+class StageInertia:
+    """Inertias and mesh damping of a stage in a drive train (computed by :func:`stage_inertia`)."""
+
+    inertia_sun: float  # kg m², sun gear plus what is lumped into it (generator rotor)
+    inertia_planet: float
+    inertia_carrier: float  # without the planets' M_p a²
+    inertia_ring: float
+    mass_planet: float  # kg
+    mean_stiffness_sp: float  # N/m, ε_sp K_min
+    mean_stiffness_rp: float
+    damping_sp: float  # N s/m, eq. (18)
+    damping_rp: float  # N s/m, eq. (19)
+
+
+def stage_inertia(gearbox: GearboxParameters, sun_extra_inertia: float = 0.0) -> StageInertia:
+    """Inertias and mesh damping (18)-(19); ``sun_extra_inertia`` [kg·m²] is lumped into the sun
+    (the generator rotor in the paper's drive train)."""
+    geo = stage_geometry(gearbox)
+    j_sun = gearbox.sun.inertia + sun_extra_inertia
+    j_planet = gearbox.planet.inertia
+    k_sp = geo.contact_ratio_sp * geo.k_min
+    k_rp = geo.contact_ratio_rp * geo.k_min
+    zeta = gearbox.mesh.damping_ratio
+    return StageInertia(
+        inertia_sun=j_sun,
+        inertia_planet=j_planet,
+        inertia_carrier=geometry.inertia_from_equivalent_mass(gearbox.carrier.equivalent_mass, gearbox.centre_distance),
+        inertia_ring=gearbox.ring.inertia,
+        mass_planet=gearbox.planet.translational_mass,
+        mean_stiffness_sp=k_sp,
+        mean_stiffness_rp=k_rp,
+        damping_sp=mesh_damping_sun_planet(zeta, k_sp, j_sun, j_planet, gearbox.sun.base_radius,
+                                           gearbox.planet.base_radius),
+        damping_rp=mesh_damping_ring_planet(zeta, k_rp, j_planet, gearbox.planet.base_radius),
+    )
