@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 
 from mbs_models.validation import (ParameterError, require_finite, require_non_negative, require_positive,
@@ -19,7 +20,7 @@ from mbs_models.validation import (ParameterError, require_finite, require_non_n
 class GeneratorParameters:
     """A three-phase wound-rotor induction machine in phase (abc) variables, eqs. (4)-(9).
 
-    rated_power : [W];  rated_speed : [rpm];  rated_torque : generator-shaft torque at rated load [N·m]
+    rated_power : [W];  rated_speed : [rpm] (kept in rpm, as the nameplate gives it);  rated_torque : generator-shaft torque at rated load [N·m]
     pole_pairs : P
     stator_resistance, rotor_resistance : phase resistances R_s, R_r [Ω] (rotor not referred)
     stator_self_inductance, rotor_self_inductance : phase self-inductance Ll + Lm [H] (Table I "L")
@@ -27,6 +28,12 @@ class GeneratorParameters:
     stator_rotor_mutual_inductance : peak stator-rotor mutual Lsr [H]
     rotor_inertia : J [kg·m²];  friction : viscous friction f [N·m·s]
     """
+
+    UNITS: ClassVar[dict[str, str]] = {
+        "rated_power": "W", "rated_speed": "rpm", "rated_torque": "N m", "stator_resistance": "ohm",
+        "rotor_resistance": "ohm", "stator_self_inductance": "H", "stator_mutual_inductance": "H",
+        "rotor_self_inductance": "H", "rotor_mutual_inductance": "H", "stator_rotor_mutual_inductance": "H",
+        "rotor_inertia": "kg m^2", "friction": "N m s"}
 
     rated_power: float
     rated_speed: float
@@ -106,6 +113,8 @@ class VoltageHarmonic:
     fundamental, ``phase`` [rad]. Phase k gets the angle h·(ω t − k 2π/3) + phase, so the
     5th is negative and the 7th positive sequence, as on a real grid."""
 
+    UNITS: ClassVar[dict[str, str]] = {"phase": "rad"}
+
     order: int
     amplitude: float
     phase: float = 0.0
@@ -128,6 +137,8 @@ class GridParameters:
     phase_shifts : extra phase of a, b, c [rad] beyond the nominal 0, −2π/3, +2π/3
     harmonics : voltage harmonics (order, amplitude, phase)
     """
+
+    UNITS: ClassVar[dict[str, str]] = {"line_voltage_rms": "V", "frequency": "Hz", "phase_shifts": "rad"}
 
     line_voltage_rms: float = 400.0
     frequency: float = 50.0

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -40,6 +41,8 @@ class GearWheel:
     equivalent_mass : J / rb² [kg], as Table II gives it; J follows from it
     mass : translational mass [kg] for the planar model; None = solid disc 2 J / rb²
     """
+
+    UNITS: ClassVar[dict[str, str]] = {"base_radius": "m", "tip_radius": "m", "equivalent_mass": "kg", "mass": "kg"}
 
     teeth: int
     base_radius: float
@@ -77,6 +80,8 @@ class Carrier:
     mass : translational mass [kg] for the planar model; None = 2 J_c / a²
     """
 
+    UNITS: ClassVar[dict[str, str]] = {"equivalent_mass": "kg", "mass": "kg"}
+
     equivalent_mass: float
     mass: float | None = None
 
@@ -92,6 +97,8 @@ class Material:
 
     youngs_modulus : E [Pa];  poisson_ratio : ν [-];  face_width : L [m]
     """
+
+    UNITS: ClassVar[dict[str, str]] = {"youngs_modulus": "Pa", "face_width": "m"}
 
     youngs_modulus: float = 206e9
     poisson_ratio: float = 0.3
@@ -122,6 +129,8 @@ class MeshSettings:
         (no force while the deflection is negative)
     damping_ratio : ζ of eqs. (18)-(19) [-]
     """
+
+    UNITS: ClassVar[dict[str, str]] = {"k_min": "N/m"}
 
     k_min: float | None = None
     contact_ratio_sp: float | None = None
@@ -163,6 +172,9 @@ class TransmissionError:
         carrier and to the planet's position: what physically happens)
     """
 
+    UNITS: ClassVar[dict[str, str]] = {"amplitude_sun": "m", "amplitude_planet": "m", "amplitude_ring": "m",
+                                       "phase_sun": "rad", "phase_planet": "rad", "phase_ring": "rad"}
+
     amplitude_sun: float = 10e-9
     amplitude_planet: float = 10e-9
     amplitude_ring: float = 10e-9
@@ -191,6 +203,8 @@ class GearboxParameters:
     base_pitch_tolerance : allowed relative difference of base pitches of
         meshing gears (Table II differs by 0.05 %)
     """
+
+    UNITS: ClassVar[dict[str, str]] = {"centre_distance": "m", "planet_angles": "rad"}
 
     sun: GearWheel
     planet: GearWheel
