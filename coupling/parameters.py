@@ -1,7 +1,7 @@
 """The whole drive train's parameters: gearbox + generator + grid, with their provenance."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from electrical.parameters import GeneratorParameters, GridParameters
 from mbs_models.parameters import GearboxParameters
@@ -20,8 +20,8 @@ class DrivetrainParameters:
     name: str
     citation: str
     generator: GeneratorParameters
-    grid: GridParameters
     gearbox: GearboxParameters
+    grid: GridParameters = field(default_factory=GridParameters)
     assumed: tuple[str, ...] = ()
     notes: tuple[str, ...] = ()
 

@@ -1,0 +1,112 @@
+"""``gearsig describe``: the parameters and every derived quantity, with units."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from ..describe import derived_quantities, parameters_as_dict
+from .common import add_source_arguments, load_source, print_json
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("describe", help="print the drive train's parameters and derived quantities",
+                                   description="Print the parameters and every derived quantity with units.")
+    add_source_arguments(parser)
+    parser.add_argument("--speed-rpm", type=float, default=None,
+                        help="sun (generator) speed for the characteristic frequencies (default: rated speed)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    params = load_source(args)
+    derived = derived_quantities(params, args.speed_rpm)
+    if args.json:
+        print_json({"name": params.name, "citation": params.citation, "assumed": list(params.assumed),
+                    "notes": list(params.notes), "parameters": parameters_as_dict(params), **derived})
+        return 0
+    print(_text(params, derived))
+    return 0
+
+
+_LABELS = {  # key -> (label, unit shown, scale applied to the stored value)
+    "base_radius": ("base radius", "mm", 1e3), "tip_radius": ("tip radius", "mm", 1e3),
+    "equivalent_mass": ("J/r²", "kg", 1.0), "mass": ("mass", "kg", 1.0), "centre_distance": ("centre distance", "mm", 1e3),
+    "planet_angles": ("planet angles", "deg", 180.0 / math.pi), "face_width": ("face width", "mm", 1e3),
+    "youngs_modulus": ("Young's modulus", "GPa", 1e-9), "k_min": ("K_min", "N/m", 1.0),
+    "amplitude_sun": ("TE amplitude sun", "nm", 1e9), "amplitude_planet": ("TE amplitude planet", "nm", 1e9),
+    "amplitude_ring": ("TE amplitude ring", "nm", 1e9),
+}
+
+
+def _parameter_lines(obj, path: str, assumed: set[str], indent: str = "  ") -> list[str]:
+    lines = []
+    units = getattr(obj, "UNITS", {})
+    for field in dataclasses.fields(obj):
+        value = getattr(obj, field.name)
+        key = f"{path}.{field.name}" if path else field.name
+        if dataclasses.is_dataclass(value):
+            lines.append(f"{indent}[{key}]")
+            lines.extend(_parameter_lines(value, key, assumed, indent + "  "))
+            continue
+        label, unit, scale = _LABELS.get(field.name, (field.name.replace("_", " "), units.get(field.name, ""), 1.0))
+        if isinstance(value, float):
+            shown = f"{value * scale:.6g}"
+        elif isinstance(value, tuple) and value and all(isinstance(v, float) for v in value):
+            shown = ", ".join(f"{v * scale:.6g}" for v in value)
+        elif value is None:
+            shown = "(derived; see below)"
+        else:
+            shown = str(value)
+        mark = "   (assumed)" if key in assumed else ""
+        lines.append(f"{indent}{label:<32} {shown} {unit}{mark}".rstrip())
+    return lines
+
+
+def _text(params, d) -> str:
+    assumed = set(params.assumed)
+    out = [f"gearsig drive train: {params.name}", f"  source: {params.citation or '(none given)'}", ""]
+    out.append("Parameters")
+    for name in ("generator", "grid", "gearbox"):
+        out.append(f"  [{name}]")
+        out.extend(_parameter_lines(getattr(params, name), name, assumed, "    "))
+    out += ["", "Derived quantities"]
+    rows = [
+        ("speed ratio 1 + Z_r/Z_s, eq. (11)", f"{d['ratio']:.5f}", ""),
+        ("speed ratio 1 + rb_r/rb_s (kinematics)", f"{d['ratio_base_radii']:.5f}", ""),
+        ("operating pressure angle sun-planet", f"{d['pressure_angle_sp_deg']:.3f}", "deg"),
+        ("operating pressure angle ring-planet", f"{d['pressure_angle_rp_deg']:.3f}", "deg"),
+        ("base pitch sun / planet / ring", f"{d['base_pitch_sun_mm']:.4f} / {d['base_pitch_planet_mm']:.4f} / "
+                                           f"{d['base_pitch_ring_mm']:.4f}", "mm"),
+        ("contact ratio sun-planet, eq. (22)", f"{d['contact_ratio_sp']:.4f}", ""),
+        ("contact ratio ring-planet, eq. (22)", f"{d['contact_ratio_rp']:.4f}", ""),
+        ("K_min, eq. (23) / K_max = 2 K_min", f"{d['k_min_N_per_m']:.4e} / {d['k_max_N_per_m']:.4e}", "N/m"),
+        ("mean stiffness sun-planet / ring-planet", f"{d['mean_stiffness_sp_N_per_m']:.4e} / "
+                                                    f"{d['mean_stiffness_rp_N_per_m']:.4e}", "N/m"),
+        ("mesh damping sun-planet, eq. (18)", f"{d['mesh_damping_sp_Ns_per_m']:.1f}", "N s/m"),
+        ("mesh damping ring-planet, eq. (19)", f"{d['mesh_damping_rp_Ns_per_m']:.1f}", "N s/m"),
+        ("sun inertia incl. generator rotor", f"{d['inertia_sun_kgm2']:.6g}", "kg m^2"),
+        ("planet inertia", f"{d['inertia_planet_kgm2']:.5g}", "kg m^2"),
+        ("carrier inertia (without N M_p a^2)", f"{d['inertia_carrier_kgm2']:.5g}", "kg m^2"),
+        ("planet mass", f"{d['mass_planet_kg']:.4g}", "kg"),
+        ("rated carrier torque", f"{d['rated_carrier_torque_Nm']:.2f}", "N m"),
+        ("static mesh force per planet", f"{d['static_mesh_force_per_planet_N']:.1f}", "N"),
+    ]
+    out += [f"  {label:<42} {value} {unit}".rstrip() for label, value, unit in rows]
+    angles = ", ".join(f"{a:.4f}" for a in d["planet_angles_deg"])
+    nearest = ", ".join(f"{a:.4f}" for a in d["nearest_assemblable_angles_deg"])
+    if d["planets_assemble"]:
+        out.append(f"  planets at {angles} deg: they assemble")
+    else:
+        out.append(f"  planets at {angles} deg do NOT assemble ((Z_s + Z_r)·ψ/360° not an integer); kept on "
+                   f"purpose (accept_assembly_mismatch); nearest assemblable angles: {nearest} deg")
+    out += ["", f"Operating point at sun speed {d['speed_sun_rpm']:.2f} rpm "
+                f"(synchronous {d['synchronous_speed_rpm']:.0f} rpm)",
+            f"  carrier {d['speed_carrier_rpm']:.2f} rpm, planets {d['speed_planet_rpm']:.2f} rpm (absolute)",
+            f"  characteristic frequencies, eq. (25): f_sg = {d['f_sg_hz']:.3f} Hz, f_p = {d['f_p_hz']:.3f} Hz, "
+            f"f_c = {d['f_c_hz']:.3f} Hz, f_m = {d['f_m_hz']:.2f} Hz"]
+    if params.notes:
+        out += ["", "Notes"] + [f"  - {n}" for n in params.notes]
+    if assumed:
+        out += ["", "Assumed (not given by the source): " + ", ".join(sorted(assumed))]
+    return "\n".join(out)

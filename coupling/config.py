@@ -1,0 +1,243 @@
+"""TOML configuration files: the same content as a preset, read and written.
+
+``load_config(path)`` returns the :class:`~coupling.parameters.DrivetrainParameters`
+a file describes; ``dump_config(params)`` writes one back, so presets and files
+are interchangeable on every command. The reader is generic over the
+parameter dataclasses: every key is a dataclass field, every table a nested
+dataclass, and a field's unit comes from its class's ``UNITS`` table. Unknown
+keys, missing keys, wrong types and wrong units are refused with the key's
+path and the reason.
+
+Two conveniences of ``[gearbox]`` that published models use:
+- geometry by ``centre_distance`` or by one operating pressure angle
+  (``pressure_angle_sp`` or ``pressure_angle_rp``); the other follows;
+- ``number_of_planets = N`` instead of ``planet_angles``: equally spaced.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+from mbs_models import geometry
+from mbs_models.validation import ParameterError
+
+from .parameters import DrivetrainParameters
+from .units import parse_quantity
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+
+class ConfigError(ParameterError):
+    """A configuration file cannot be read or does not describe a valid drive train."""
+
+
+# ----------------------------------------------------------------------------------------- reading
+def load_config(path: str | os.PathLike) -> DrivetrainParameters:
+    """Read a TOML file into drive-train parameters (see the module doc for the format)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ConfigError("--config", str(path), f"cannot be read: {error.strerror or error}") from None
+    return loads_config(text, source=str(path))
+
+
+def loads_config(text: str, source: str = "<string>") -> DrivetrainParameters:
+    """Parse TOML text into drive-train parameters; ``source`` names it in errors."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(source, "TOML", f"does not parse: {error}") from None
+    data.setdefault("name", Path(source).stem if source != "<string>" else "config")
+    data.setdefault("citation", "")
+    return from_dict(data)
+
+
+def from_dict(data: dict[str, Any]) -> DrivetrainParameters:
+    """Drive-train parameters from nested dicts as TOML gives them (keys as in the dataclasses)."""
+    data = dict(data)
+    if isinstance(data.get("gearbox"), dict):
+        data["gearbox"] = _gearbox_conveniences(dict(data["gearbox"]))
+    return _build(DrivetrainParameters, data, "")
+
+
+def _gearbox_conveniences(table: dict[str, Any]) -> dict[str, Any]:
+    geometry_keys = [k for k in ("centre_distance", "pressure_angle_sp", "pressure_angle_rp") if k in table]
+    if len(geometry_keys) != 1:
+        raise ConfigError("gearbox", ", ".join(geometry_keys) or "(none)",
+                          "give exactly one of centre_distance, pressure_angle_sp, pressure_angle_rp")
+    key = geometry_keys[0]
+    if key != "centre_distance":
+        angle = _convert_float(table.pop(key), "rad", f"gearbox.{key}")
+        if not 0.0 < angle < math.pi / 2:
+            raise ConfigError(f"gearbox.{key}", table.get(key, angle), "must be between 0 and 90 deg")
+        try:
+            rb_p = _convert_float(table["planet"]["base_radius"], "m", "gearbox.planet.base_radius")
+            if key == "pressure_angle_sp":
+                rb_s = _convert_float(table["sun"]["base_radius"], "m", "gearbox.sun.base_radius")
+                a = geometry.centre_distance_from_pressure_angle_sp(rb_s, rb_p, angle)
+            else:
+                rb_r = _convert_float(table["ring"]["base_radius"], "m", "gearbox.ring.base_radius")
+                a = geometry.centre_distance_from_pressure_angle_rp(rb_r, rb_p, angle)
+        except (KeyError, TypeError):
+            raise ConfigError("gearbox", key, "a pressure angle needs the base radii of sun (or ring) and planet") from None
+        table["centre_distance"] = a
+    if "number_of_planets" in table:
+        if "planet_angles" in table:
+            raise ConfigError("gearbox.number_of_planets", table["number_of_planets"],
+                              "give number_of_planets or planet_angles, not both")
+        n = table.pop("number_of_planets")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ConfigError("gearbox.number_of_planets", n, "must be an integer >= 1")
+        table["planet_angles"] = [float(a) for a in geometry.equally_spaced_angles(n)]
+    return table
+
+
+def _field_types(cls) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def _build(cls, table: Any, path: str):
+    where = path or "(top level)"
+    if not isinstance(table, dict):
+        raise ConfigError(where, table, f"must be a table of {cls.__name__} parameters")
+    types_ = _field_types(cls)
+    unknown = sorted(set(table) - set(types_))
+    if unknown:
+        raise ConfigError(_join(path, unknown[0]), table[unknown[0]],
+                          "unknown key; valid keys here: " + ", ".join(types_))
+    units = getattr(cls, "UNITS", {})
+    kwargs = {}
+    for field in dataclasses.fields(cls):
+        key_path = _join(path, field.name)
+        if field.name not in table:
+            if field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
+                raise ConfigError(key_path, "(missing)", "required key is missing")
+            continue
+        kwargs[field.name] = _convert(table[field.name], types_[field.name], units.get(field.name), key_path)
+    try:
+        return cls(**kwargs)
+    except ParameterError as error:
+        raise ConfigError(_join(path, error.path), error.value, error.rule) from None
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _convert(value: Any, annotation: Any, unit: str | None, path: str):
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        return _convert(value, inner[0], unit, path)
+    if dataclasses.is_dataclass(annotation):
+        return _build(annotation, value, path)
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise ConfigError(path, value, "must be an array")
+        if len(args) == 2 and args[1] is Ellipsis:
+            item_types = [args[0]] * len(value)
+        else:
+            if len(value) != len(args):
+                raise ConfigError(path, value, f"must be an array of {len(args)} values")
+            item_types = list(args)
+        return tuple(_convert(v, t, unit, f"{path}[{i}]") for i, (v, t) in enumerate(zip(value, item_types)))
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(path, value, "must be true or false")
+        return value
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(path, value, "must be an integer")
+        return value
+    if annotation is float:
+        return _convert_float(value, unit, path)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(path, value, "must be a string")
+        return value
+    raise ConfigError(path, value, f"unsupported parameter type {annotation!r}")  # a gap in this reader
+
+
+def _convert_float(value: Any, unit: str | None, path: str) -> float:
+    if isinstance(value, bool):
+        raise ConfigError(path, value, "must be a number")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        if unit is None:
+            raise ConfigError(path, value, "is dimensionless: give a plain number")
+        try:
+            return parse_quantity(value, unit)
+        except ValueError as error:
+            raise ConfigError(path, value, str(error)) from None
+    raise ConfigError(path, value, "must be a number" + (f" (in {unit}) or a string like '1.5 {unit}'" if unit else ""))
+
+
+# ----------------------------------------------------------------------------------------- writing
+def dump_config(params: DrivetrainParameters) -> str:
+    """The TOML text of ``params``: numbers in the stored units (SI; speeds in rpm), exact on re-reading."""
+    lines: list[str] = ["# gearsig drive-train configuration (numbers in SI units unless the comment says otherwise)"]
+    _write_table(params, "", lines)
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def save_config(params: DrivetrainParameters, path: str | os.PathLike) -> None:
+    """Write ``params`` as TOML to ``path``, whole or not at all (temporary file, then rename)."""
+    path = Path(path)
+    temporary = path.with_name(path.name + ".partial")
+    temporary.write_text(dump_config(params), encoding="utf-8")
+    os.replace(temporary, path)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def _write_table(obj: Any, path: str, lines: list[str]) -> None:
+    units = getattr(obj, "UNITS", {})
+    sub_tables: list[tuple[str, Any]] = []
+    for field in dataclasses.fields(obj):
+        value = getattr(obj, field.name)
+        if value is None:
+            continue  # absent key = None default
+        if dataclasses.is_dataclass(value):
+            sub_tables.append((field.name, value))
+        elif isinstance(value, tuple) and value and dataclasses.is_dataclass(value[0]):
+            sub_tables.append((field.name, value))
+        elif isinstance(value, tuple) and not value and field.default is not dataclasses.MISSING:
+            continue
+        else:
+            comment = f"  # {units[field.name]}" if field.name in units else ""
+            lines.append(f"{field.name} = {_toml_value(value)}{comment}")
+    for name, value in sub_tables:
+        sub_path = _join(path, name)
+        if isinstance(value, tuple):
+            for item in value:
+                lines.extend(["", f"[[{sub_path}]]"])
+                _write_table(item, sub_path, lines)
+        else:
+            lines.extend(["", f"[{sub_path}]"])
+            _write_table(value, sub_path, lines)
