@@ -1,0 +1,177 @@
+"""Amplitude spectra and the line table of a run (plain numpy; SPEC.md section 6).
+
+One normalisation for every spectrum: the mean is removed, a window applied
+and the amplitude corrected for the window's coherent gain, so that a
+sinusoid of amplitude A shows a peak of A. Levels in dB are relative to a
+reference: the rated torque for T_em, the largest line for i_sa.
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from mbs_models.kinematics import CharacteristicFrequencies
+from mbs_models.validation import ParameterError
+
+WINDOWS = ("hann", "flattop", "rectangular")
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """One-sided amplitude spectrum: ``frequency`` [Hz], ``amplitude`` [signal unit], ``level_db``
+    = 20 log10(amplitude / reference)."""
+
+    frequency: np.ndarray
+    amplitude: np.ndarray
+    reference: float
+    window: str
+
+    @property
+    def level_db(self) -> np.ndarray:
+        with np.errstate(divide="ignore"):
+            return 20.0 * np.log10(np.maximum(self.amplitude, 1e-300) / self.reference)
+
+    @property
+    def resolution(self) -> float:
+        return float(self.frequency[1] - self.frequency[0])
+
+
+def _window(name: str, n: int) -> np.ndarray:
+    if name == "hann":
+        return np.hanning(n)
+    if name == "flattop":
+        k = np.arange(n) * 2.0 * np.pi / (n - 1)
+        a = (0.21557895, 0.41663158, 0.277263158, 0.083578947, 0.006947368)
+        return a[0] - a[1] * np.cos(k) + a[2] * np.cos(2 * k) - a[3] * np.cos(3 * k) + a[4] * np.cos(4 * k)
+    if name == "rectangular":
+        return np.ones(n)
+    raise ParameterError("window", name, "must be one of " + ", ".join(repr(w) for w in WINDOWS))
+
+
+def amplitude_spectrum(signal: np.ndarray, sample_rate: float, window: str = "hann",
+                       reference: float | None = None) -> Spectrum:
+    """Amplitude spectrum of a uniformly sampled ``signal`` at ``sample_rate`` [Hz].
+
+    Mean removed, ``window`` applied, amplitude corrected by the window's coherent gain:
+    A_k = 2 |X_k| / Σ w. ``reference`` (default: the largest amplitude) sets 0 dB.
+    """
+    x = np.asarray(signal, dtype=float)
+    if x.ndim != 1 or x.size < 16:
+        raise ParameterError("signal", f"{x.size} samples", "needs a 1-D record of at least 16 samples")
+    if not np.all(np.isfinite(x)):
+        raise ParameterError("signal", "NaN/inf", "the record holds non-finite values")
+    w = _window(window, x.size)
+    spectrum = np.fft.rfft((x - x.mean()) * w)
+    amplitude = 2.0 * np.abs(spectrum) / w.sum()
+    frequency = np.fft.rfftfreq(x.size, 1.0 / sample_rate)
+    if reference is None:
+        reference = float(amplitude.max()) or 1.0
+    return Spectrum(frequency=frequency, amplitude=amplitude, reference=float(reference), window=window)
+
+
+@dataclass(frozen=True)
+class Line:
+    """One characteristic line of a spectrum, as the line table lists it."""
+
+    signal: str  # "torque" or "current"
+    name: str  # e.g. "f_m", "fs-f_sg"
+    predicted_hz: float
+    found_hz: float
+    level_db: float
+    above_floor_db: float
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def find_line(spectrum: Spectrum, predicted_hz: float, search_hz: float = 0.3,
+              floor_band_hz: float = 5.0, exclude_hz: float = 1.0) -> tuple[float, float, float]:
+    """The largest bin within ``predicted ± search_hz``: (found frequency [Hz], level [dB], height above the
+    local noise floor [dB]). The floor is the median level in ``predicted ± floor_band_hz`` outside
+    ``± exclude_hz`` of the prediction."""
+    f = spectrum.frequency
+    levels = spectrum.level_db
+    near = np.flatnonzero(np.abs(f - predicted_hz) <= search_hz)
+    if near.size == 0:
+        raise ParameterError("predicted_hz", predicted_hz,
+                             f"outside the spectrum (0 to {f[-1]:.1f} Hz) or between bins; widen search_hz")
+    k = near[np.argmax(levels[near])]
+    band = (np.abs(f - predicted_hz) <= floor_band_hz) & (np.abs(f - predicted_hz) > exclude_hz)
+    floor = float(np.median(levels[band])) if band.any() else float("nan")
+    return float(f[k]), float(levels[k]), float(levels[k] - floor)
+
+
+TORQUE_LINES = ("f_sg", "f_p", "f_m", "2f_m", "3f_m")
+CURRENT_LINES = ("fs-f_sg", "fs+f_sg", "fs-f_p", "fs+f_p", "fs-f_m", "fs+f_m")
+
+
+def torque_line_frequencies(freqs: CharacteristicFrequencies) -> dict[str, float]:
+    """Lines of T_em, eq. (24)-(25): f_sg, f_p, and the mesh frequency with its harmonics [Hz]."""
+    return {"f_sg": freqs.f_sg, "f_p": freqs.f_p, "f_m": freqs.f_m, "2f_m": 2 * freqs.f_m, "3f_m": 3 * freqs.f_m}
+
+
+def _order_term(order: int, name: str) -> str:
+    return ("+" if order > 0 else "-") + (f"{abs(order)}{name}" if abs(order) != 1 else name)
+
+
+def current_line_frequencies(freqs: CharacteristicFrequencies, supply_hz: float,
+                             max_order: int = 1) -> dict[str, float]:
+    """Stator-current sidebands of eq. (36), f = f_s ± n f_sg ± p f_p ± q f_m [Hz].
+
+    ``max_order`` = 1 gives the six first-order lines (one of n, p, q is ±1); higher values add every
+    combination with |n| + |p| + |q| ≤ max_order. Frequencies are given as |f|: a real signal shows a
+    negative f at its mirror.
+    """
+    out: dict[str, float] = {}
+    for base in ("f_sg", "f_p", "f_m"):
+        for sign in (-1, 1):
+            # a real signal shows a negative frequency at its mirror: fs − f_m = −547 Hz appears at +547 Hz
+            out[f"fs{'+' if sign > 0 else '-'}{base}"] = abs(supply_hz + sign * getattr(freqs, base))
+    if max_order > 1:
+        rng = range(-max_order, max_order + 1)
+        for n, p, q in itertools.product(rng, rng, rng):
+            total = abs(n) + abs(p) + abs(q)
+            if total < 2 or total > max_order:
+                continue
+            f = abs(supply_hz + n * freqs.f_sg + p * freqs.f_p + q * freqs.f_m)
+            if f < 1e-9:
+                continue
+            name = "fs" + "".join(_order_term(o, b) for o, b in ((n, "f_sg"), (p, "f_p"), (q, "f_m")) if o)
+            out[name] = f
+    return out
+
+
+def line_table(torque: Spectrum | None, current: Spectrum | None, freqs: CharacteristicFrequencies,
+               supply_hz: float, search_hz: float = 0.3, current_order: int = 1) -> list[Line]:
+    """The line table of a run: each line the largest bin within ±``search_hz`` of its prediction."""
+    if search_hz < 0.3:
+        raise ParameterError("search_hz", search_hz, "must be >= 0.3 Hz (SPEC.md section 6: predictions carry "
+                                                     "the base-radius mismatch)")
+    lines: list[Line] = []
+    for signal, spectrum, predictions in (
+            ("torque", torque, torque_line_frequencies(freqs) if torque is not None else {}),
+            ("current", current, current_line_frequencies(freqs, supply_hz, current_order) if current is not None else {})):
+        for name, predicted in predictions.items():
+            if predicted + search_hz >= spectrum.frequency[-1]:
+                continue  # above what the sampling rate resolves
+            found, level, height = find_line(spectrum, predicted, search_hz)
+            lines.append(Line(signal, name, predicted, found, level, height))
+    return lines
+
+
+def check_record_for_resolution(record_time: float, resolution_hz: float) -> None:
+    """Refuse a record shorter than 1/resolution (the frequency resolution of an FFT is 1/T)."""
+    if record_time * resolution_hz < 1.0 - 1e-12:
+        raise ParameterError("record", record_time,
+                             f"a {resolution_hz:g} Hz resolution needs a record of at least {1 / resolution_hz:g} s")
+
+
+def check_sample_rate(sample_rate: float, highest_hz: float) -> None:
+    """Refuse a sampling rate below twice the highest line asked for (Nyquist)."""
+    if sample_rate < 2.0 * highest_hz:
+        raise ParameterError("sample_rate", sample_rate,
+                             f"must be at least twice the highest line asked for, 2 × {highest_hz:.1f} Hz "
+                             f"= {2 * highest_hz:.1f} Hz (and well above: SPEC.md section 6 asks for ≥ 25 kHz)")
