@@ -160,18 +160,3 @@ def line_table(torque: Spectrum | None, current: Spectrum | None, freqs: Charact
             found, level, height = find_line(spectrum, predicted, search_hz)
             lines.append(Line(signal, name, predicted, found, level, height))
     return lines
-
-
-def check_record_for_resolution(record_time: float, resolution_hz: float) -> None:
-    """Refuse a record shorter than 1/resolution (the frequency resolution of an FFT is 1/T)."""
-    if record_time * resolution_hz < 1.0 - 1e-12:
-        raise ParameterError("record", record_time,
-                             f"a {resolution_hz:g} Hz resolution needs a record of at least {1 / resolution_hz:g} s")
-
-
-def check_sample_rate(sample_rate: float, highest_hz: float) -> None:
-    """Refuse a sampling rate below twice the highest line asked for (Nyquist)."""
-    if sample_rate < 2.0 * highest_hz:
-        raise ParameterError("sample_rate", sample_rate,
-                             f"must be at least twice the highest line asked for, 2 × {highest_hz:.1f} Hz "
-                             f"= {2 * highest_hz:.1f} Hz (and well above: SPEC.md section 6 asks for ≥ 25 kHz)")

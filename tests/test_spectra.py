@@ -67,11 +67,6 @@ def test_line_table_finds_negative_frequency_sideband_as_its_mirror():
 
 
 def test_bad_input():
-    with pytest.raises(ParameterError):
-        spectra.check_record_for_resolution(5.0, 0.1)
-    spectra.check_record_for_resolution(10.0, 0.1)
-    with pytest.raises(ParameterError, match="twice the highest"):
-        spectra.check_sample_rate(3000.0, 1792.0)
     with pytest.raises(ParameterError, match="non-finite"):
         spectra.amplitude_spectrum(np.array([0.0] * 20 + [math.nan]), 100.0)
     with pytest.raises(ParameterError, match="'hann'"):

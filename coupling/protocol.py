@@ -1,0 +1,116 @@
+"""The run protocol: what a run does with the hardware (load level, timing, sampling, solver).
+
+Kept apart from the parameters (what the hardware is) as in PyBaMM's experiments:
+the same drive train can be run under many protocols.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from mbs_models.validation import ParameterError, require_choice, require_finite, require_positive
+
+SOLVERS = ("generalized_alpha", "rk44")
+STIFFNESS_CHOICES = ("varying", "constant")
+
+
+@dataclass(frozen=True)
+class RunProtocol:
+    """How one drive-train run goes (SPEC.md section 6).
+
+    load : carrier drive as a fraction of the rated generator torque (1.0 = 26 N·m at the generator,
+        i.e. a carrier torque of ratio × 26 N·m); 0 = no drive
+    settle_time : simulated time before the record starts [s]
+    record_time : recorded time [s]; its inverse is the frequency resolution
+    sample_rate : output sampling rate [Hz]; the solver's samples are low-pass filtered and
+        decimated to it, so nothing above its Nyquist frequency folds back
+    step : solver time step [s]
+    solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
+    spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency
+    newton_absolute_tolerance : absolute Newton tolerance (EXUDYN_NOTES: 1e-10 is below the rounding
+        floor of the mesh forces and makes the solver cut steps silently)
+    stiffness : 'varying' (the gearbox's mesh waveform) or 'constant' (ε K_min: the paper's Fig. 7c)
+    resolution : the frequency resolution asked for [Hz]; the record must be at least 1/resolution
+    search_hz : half-width of the window in which each line is searched [Hz]
+    current_order : highest order |n| + |p| + |q| of the eq. (36) sidebands in the line table
+    """
+
+    load: float = 1.0
+    settle_time: float = 1.0
+    record_time: float = 10.0
+    sample_rate: float = 25000.0
+    step: float = 2e-5
+    solver: str = "generalized_alpha"
+    spectral_radius: float = 0.6
+    newton_absolute_tolerance: float = 1e-4
+    stiffness: str = "varying"
+    resolution: float = 0.1
+    search_hz: float = 0.3
+    current_order: int = 1
+
+    UNITS: ClassVar[dict[str, str]] = {"settle_time": "s", "record_time": "s", "sample_rate": "Hz", "step": "s",
+                                       "resolution": "Hz", "search_hz": "Hz"}
+
+    def __post_init__(self):
+        require_finite("load", self.load)
+        if self.load < 0.0:
+            raise ParameterError("load", self.load, "must be >= 0 (a fraction of the rated generator torque; "
+                                                    "the drive train generates)")
+        if self.settle_time < 0.0 or not math.isfinite(self.settle_time):
+            raise ParameterError("settle_time", self.settle_time, "must be >= 0 s")
+        require_positive("record_time", self.record_time)
+        require_positive("sample_rate", self.sample_rate)
+        require_positive("step", self.step)
+        require_choice("solver", self.solver, SOLVERS)
+        radius = require_finite("spectral_radius", self.spectral_radius)
+        if not 0.0 <= radius <= 1.0:
+            raise ParameterError("spectral_radius", radius, "must be in [0, 1]")
+        require_positive("newton_absolute_tolerance", self.newton_absolute_tolerance)
+        require_choice("stiffness", self.stiffness, STIFFNESS_CHOICES)
+        require_positive("resolution", self.resolution)
+        if self.record_time * self.resolution < 1.0 - 1e-9:
+            raise ParameterError("record_time", self.record_time,
+                                 f"too short for a {self.resolution:g} Hz resolution: needs at least "
+                                 f"1/resolution = {1.0 / self.resolution:g} s")
+        if self.search_hz < 0.3:
+            raise ParameterError("search_hz", self.search_hz,
+                                 "must be >= 0.3 Hz (SPEC.md section 6: the predictions carry the base-radius mismatch)")
+        if self.current_order < 1:
+            raise ParameterError("current_order", self.current_order, "must be >= 1")
+        decimation = self.decimation
+        if abs(decimation * self.step * self.sample_rate - 1.0) > 1e-9:
+            raise ParameterError("sample_rate", self.sample_rate,
+                                 f"the solver rate 1/step = {1.0 / self.step:g} Hz must be an integer multiple of "
+                                 f"the sampling rate")
+        samples = self.record_time * self.sample_rate
+        if abs(samples - round(samples)) > 1e-6:
+            raise ParameterError("record_time", self.record_time,
+                                 "must hold a whole number of samples at the sampling rate")
+        steps = self.total_time / self.step
+        if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
+            raise ParameterError("step", self.step, "settle_time + record_time must be a whole number of steps")
+
+    @property
+    def total_time(self) -> float:
+        return self.settle_time + self.record_time
+
+    @property
+    def decimation(self) -> int:
+        """Solver steps per output sample."""
+        return max(1, int(round(1.0 / (self.step * self.sample_rate))))
+
+    @property
+    def number_of_steps(self) -> int:
+        return int(round(self.total_time / self.step))
+
+    @property
+    def record_samples(self) -> int:
+        return int(round(self.record_time * self.sample_rate))
+
+    def check_lines(self, highest_line_hz: float) -> None:
+        """Refuse a sampling rate below twice the highest line asked for."""
+        if self.sample_rate < 2.0 * highest_line_hz:
+            raise ParameterError("sample_rate", self.sample_rate,
+                                 f"must be at least twice the highest line asked for, 2 × {highest_line_hz:.1f} Hz "
+                                 f"= {2.0 * highest_line_hz:.1f} Hz")
