@@ -1,0 +1,76 @@
+"""Figures made from run results (never inside the simulation code). Agg backend: no window opens."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .results import write_atomically  # noqa: E402
+from .spectra import Line, Spectrum  # noqa: E402
+
+
+def _save(fig, path: str | os.PathLike) -> Path:
+    def write(tmp: Path):
+        fig.savefig(tmp, dpi=120, format="png")
+    try:
+        return write_atomically(path, write)
+    finally:
+        plt.close(fig)
+
+
+def plot_spectrum(spectrum: Spectrum, lines: Sequence[Line], path: str | os.PathLike, title: str, ylabel: str,
+                  max_hz: float = 2000.0, floor_db: float = -300.0) -> Path:
+    """Amplitude spectrum in dB up to ``max_hz`` with the table's lines marked and labelled."""
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    keep = spectrum.frequency <= max_hz
+    ax.plot(spectrum.frequency[keep], np.maximum(spectrum.level_db[keep], floor_db), lw=0.6, color="tab:blue")
+    for line in lines:
+        if line.found_hz <= max_hz:
+            ax.plot(line.found_hz, line.level_db, "v", color="tab:red", ms=5)
+            ax.annotate(f"{line.name}\n{line.found_hz:.1f} Hz", (line.found_hz, line.level_db),
+                        textcoords="offset points", xytext=(0, 8), ha="center", fontsize=7, color="tab:red")
+    ax.set_xlim(0, max_hz)
+    ax.set_xlabel("Frequency (Hz)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_time(time: np.ndarray, signals: dict[str, np.ndarray], path: str | os.PathLike, title: str, ylabel: str,
+              start: float, stop: float) -> Path:
+    """Time series between ``start`` and ``stop`` [s] (e.g. the paper's Fig. 7a: 1 s to 1.2 s)."""
+    fig, ax = plt.subplots(figsize=(10, 4))
+    keep = (time >= start) & (time <= stop)
+    for name, values in signals.items():
+        ax.plot(time[keep], values[keep], lw=0.8, label=name)
+    ax.set_xlabel("Time (s)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def plot_load_study(loads: Sequence[float], levels: dict[str, Sequence[float]], path: str | os.PathLike,
+                    title: str) -> Path:
+    """Line levels [dB] against load level (the paper's Figs. 8 and 9)."""
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    percent = 100.0 * np.asarray(loads)
+    for name, values in levels.items():
+        ax.plot(percent, values, "o-", ms=4, label=name)
+    ax.set_xlabel("Load level (% of rated 26 N·m)")
+    ax.set_ylabel("Amplitude (dB)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    return _save(fig, path)
