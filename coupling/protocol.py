@@ -83,6 +83,10 @@ class RunProtocol:
             raise ParameterError("sample_rate", self.sample_rate,
                                  f"the solver rate 1/step = {1.0 / self.step:g} Hz must be an integer multiple of "
                                  f"the sampling rate")
+        settle_samples = self.settle_time * self.sample_rate
+        if abs(settle_samples - round(settle_samples)) > 1e-6:
+            raise ParameterError("settle_time", self.settle_time,
+                                 "must hold a whole number of samples at the sampling rate")
         samples = self.record_time * self.sample_rate
         if abs(samples - round(samples)) > 1e-6:
             raise ParameterError("record_time", self.record_time,

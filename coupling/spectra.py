@@ -89,12 +89,13 @@ class Line:
 
 def find_line(spectrum: Spectrum, predicted_hz: float, search_hz: float = 0.3,
               floor_band_hz: float = 5.0, exclude_hz: float = 1.0) -> tuple[float, float, float]:
-    """The largest bin within ``predicted ± search_hz``: (found frequency [Hz], level [dB], height above the
+    """The largest bin within ``predicted ± search_hz`` (at least ± one bin): (found frequency [Hz], level [dB], height above the
     local noise floor [dB]). The floor is the median level in ``predicted ± floor_band_hz`` outside
     ``± exclude_hz`` of the prediction."""
     f = spectrum.frequency
     levels = spectrum.level_db
-    near = np.flatnonzero(np.abs(f - predicted_hz) <= search_hz)
+    # a short record has bins wider than the window: look at least one bin either side
+    near = np.flatnonzero(np.abs(f - predicted_hz) <= max(search_hz, spectrum.resolution))
     if near.size == 0:
         raise ParameterError("predicted_hz", predicted_hz,
                              f"outside the spectrum (0 to {f[-1]:.1f} Hz) or between bins; widen search_hz")
@@ -158,5 +159,5 @@ def line_table(torque: Spectrum | None, current: Spectrum | None, freqs: Charact
             if predicted + search_hz >= spectrum.frequency[-1]:
                 continue  # above what the sampling rate resolves
             found, level, height = find_line(spectrum, predicted, search_hz)
-            lines.append(Line(signal, name, predicted, found, level, height))
+            lines.append(Line(signal, name, float(predicted), found, level, height))
     return lines

@@ -1,0 +1,267 @@
+"""One drive-train run, visual-free: build, solve, post-process, analyse (SPEC.md section 6).
+
+The solver records the bodies' angles and speeds and the six fluxes at every step (C++ sensors, no
+Python per sample). Currents, T_em and the mesh forces are computed afterwards from those states by the
+same numpy functions the user functions use (:mod:`electrical.machine`, :mod:`mbs_models.kinematics`),
+then low-pass filtered and decimated to the output rate so nothing above its Nyquist frequency folds
+back into the spectra.
+"""
+from __future__ import annotations
+
+import math
+import platform
+import sys
+import time as wallclock
+from dataclasses import asdict
+from typing import Callable, TextIO
+
+import exudyn as exu
+import numpy as np
+import scipy
+import scipy.signal
+
+from electrical.grid import phase_voltages
+from electrical.machine import currents as machine_currents
+from electrical.machine import electromagnetic_torque_from_flux
+from mbs_models.kinematics import characteristic_frequencies, check_time_step, mesh_deflections_and_forces
+from mbs_models.validation import ParameterError
+
+from .config import dump_config
+from .drivetrain import Drive, DrivetrainItems, add_drivetrain, mesh_waveform
+from .parameters import DrivetrainParameters
+from .protocol import RunProtocol
+from .results import RunResult
+from .spectra import Spectrum, amplitude_spectrum, current_line_frequencies, line_table, torque_line_frequencies
+
+__version__ = "0.1.0"
+
+SERIES_UNITS = {"T_em": "N m", "i_s": "A", "i_r": "A", "v_s": "V", "theta": "rad", "omega": "rad/s",
+                "delta": "m", "F": "N"}
+
+
+class RunDiverged(RuntimeError):
+    """The solver failed or the state became non-finite. ``time`` [s] and ``member`` say where."""
+
+    def __init__(self, time: float, member: str, detail: str):
+        self.time, self.member, self.detail = time, member, detail
+        super().__init__(f"the run diverged at t = {time:.6g} s in {member}: {detail}")
+
+
+class Progress:
+    """Simulated time, percent and time left on a stream, at most about twice a second."""
+
+    def __init__(self, total_time: float, stream: TextIO = sys.stderr, label: str = "run"):
+        self.total, self.stream, self.label = total_time, stream, label
+        self.start = wallclock.perf_counter()
+        self.next_print = self.start + 0.5
+
+    def __call__(self, mbs, t: float) -> bool:
+        now = wallclock.perf_counter()
+        if now >= self.next_print:
+            self.next_print = now + 0.5
+            fraction = min(1.0, t / self.total) if self.total > 0 else 1.0
+            left = (now - self.start) * (1.0 - fraction) / fraction if fraction > 0 else float("nan")
+            self.stream.write(f"\r{self.label}: t = {t:7.3f} s of {self.total:.3f} s ({100 * fraction:5.1f} %), "
+                              f"about {left:5.0f} s left ")
+            self.stream.flush()
+        return True
+
+    def close(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
+    """Fixed-step, file-free, silent settings for a drive-train run.
+
+    Newton's absolute tolerance is raised from the 1e-10 default (EXUDYN_NOTES: the mesh forces from
+    absolute angles have a rounding floor near 1e-5 N) and automatic step reduction is off: a step that
+    does not converge stops the run with its time instead of silently changing the sampling.
+    """
+    ss = exu.SimulationSettings()
+    ss.solution.file.write = False
+    ss.solution.sensors.writePeriod = protocol.step
+    ss.timeIntegration.endTime = protocol.total_time
+    ss.timeIntegration.numberOfSteps = protocol.number_of_steps
+    ss.timeIntegration.verboseMode = 0
+    ss.timeIntegration.stepInformation = 0
+    ss.timeIntegration.adaptiveStep = False
+    ss.timeIntegration.newton.absoluteTolerance = protocol.newton_absolute_tolerance
+    ss.timeIntegration.generalizedAlpha.spectralRadius = protocol.spectral_radius
+    ss.displayStatistics = False
+    ss.displayComputationTime = False
+    return ss
+
+
+def _solver_type(protocol: RunProtocol):
+    return {"generalized_alpha": exu.DynamicSolverType.GeneralizedAlpha,
+            "rk44": exu.DynamicSolverType.RK44}[protocol.solver]
+
+
+def _member_names(items: DrivetrainItems) -> list[str]:
+    return ["sun", "carrier"] + [f"planet{i}" for i in range(len(items.stage.node_planets))]
+
+
+def _diagnose(mbs, items: DrivetrainItems, detail: str) -> RunDiverged:
+    """Which member's state blew up: the first non-finite one, else the one farthest from the start's
+    rigid motion (angle error in rad, speed relative)."""
+    t = float(mbs.systemData.GetTime())
+    names = _member_names(items)
+    nodes = [items.stage.node_sun, items.stage.node_carrier, *items.stage.node_planets]
+    worst, worst_value = "the drive train", -1.0
+    for name, node in zip(names, nodes):
+        q = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates))
+        v = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t))
+        if not (math.isfinite(q) and math.isfinite(v)):
+            return RunDiverged(t, name, f"{detail}; angle {q}, speed {v}")
+        v0 = float(mbs.GetNodeParameter(node, "initialVelocities")[0])
+        deviation = abs(v - v0) / max(abs(v0), 1.0)
+        if deviation > worst_value:
+            worst, worst_value = f"{name} (speed {v:.6g} rad/s, started at {v0:.6g} rad/s)", deviation
+    psi = np.asarray(mbs.GetNodeOutput(items.generator.flux_node, exu.OutputVariableType.Coordinates))
+    if not np.all(np.isfinite(psi)):
+        return RunDiverged(t, "generator fluxes", f"{detail}; fluxes {psi.tolist()}")
+    return RunDiverged(t, worst, detail)
+
+
+def _stored(mbs, sensor: int) -> np.ndarray:
+    return np.asarray(mbs.GetSensorStoredData(sensor))
+
+
+def _decimate(x: np.ndarray, factor: int) -> np.ndarray:
+    """Low-pass filter (zero phase, FIR) and keep every ``factor``-th sample along axis 0."""
+    if factor == 1:
+        return x
+    return scipy.signal.decimate(x, factor, n=20 * factor, ftype="fir", axis=0, zero_phase=True)
+
+
+def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = None, drive: Drive | None = None,
+                   progress: Callable[[exu.MainSystem, float], bool] | None = None,
+                   fidelity: str = "torsional") -> RunResult:
+    """Run the drive train under ``protocol`` and return its :class:`RunResult` (series, lines, metadata).
+
+    Raises ParameterError for bad input (before anything is built) and :class:`RunDiverged` when the
+    solver fails or the state turns non-finite; nothing is written by this function.
+    """
+    protocol = protocol or RunProtocol()
+    wall_start = wallclock.perf_counter()
+    mbs = exu.SystemContainer().AddSystem()
+    items = add_drivetrain(mbs, params, protocol, drive=drive, fidelity=fidelity)
+    freqs_start = characteristic_frequencies(params.gearbox, items.start.speed)
+    torque_lines = torque_line_frequencies(freqs_start)
+    current_lines = current_line_frequencies(freqs_start, params.grid.frequency, protocol.current_order)
+    protocol.check_lines(max(list(torque_lines.values()) + list(current_lines.values())))
+    carrier_speed = float(mbs.GetNodeParameter(items.stage.node_carrier, "initialVelocities")[0])
+    check_time_step(params.gearbox, protocol.step, carrier_speed, waveform=mesh_waveform(params, protocol))
+    if progress is not None:
+        mbs.SetPreStepUserFunction(progress)
+    mbs.Assemble()
+    ss = simulation_settings(protocol)
+    solve_start = wallclock.perf_counter()
+    try:
+        exu.SolveDynamic(mbs, ss, solverType=_solver_type(protocol), storeSolver=True, showHints=False,
+                         showCausingItems=False)
+    except (exu.SolverError, RuntimeError) as error:
+        raise _diagnose(mbs, items, f"solver stopped ({str(error).strip().splitlines()[-1] if str(error) else 'no convergence'})") from None
+    solve_wall = wallclock.perf_counter() - solve_start
+    solver = mbs.sys["dynamicSolver"]
+    statistics = {"steps": int(solver.it.currentStepIndex), "newton_iterations": int(solver.it.newtonStepsCount),
+                  "jacobian_updates": int(solver.it.newtonJacobiCount), "solve_wall_s": solve_wall,
+                  "solver": protocol.solver}
+    result = _post_process(mbs, params, protocol, items)
+    result.metadata["solver_statistics"] = statistics
+    result.metadata["wall_s"] = wallclock.perf_counter() - wall_start
+    return result
+
+
+def _post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items: DrivetrainItems) -> RunResult:
+    stage, gen, grid = items.stage, params.generator, params.grid
+    angles = np.column_stack([_stored(mbs, s)[:, 1] for s in stage.sensor_angles])
+    speeds = np.column_stack([_stored(mbs, s)[:, 1] for s in stage.sensor_speeds])
+    flux_data = _stored(mbs, items.flux_sensor)
+    t_all, psi = flux_data[:, 0], flux_data[:, 1:7]
+    expected = protocol.number_of_steps + 1
+    if t_all.size != expected or not np.allclose(np.diff(t_all), protocol.step, rtol=1e-6, atol=1e-12):
+        raise RunDiverged(float(t_all[-1]), "the solver's sampling",
+                          f"{t_all.size} samples instead of {expected} at a fixed step of {protocol.step:g} s")
+    bad = ~np.isfinite(np.column_stack([angles, speeds, psi]))
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        names = [f"theta_{n}" for n in _member_names(items)] + [f"omega_{n}" for n in _member_names(items)] + \
+            [f"psi_{k}" for k in ("sa", "sb", "sc", "ra", "rb", "rc")]
+        raise RunDiverged(float(t_all[row]), names[col], "non-finite state")
+    # the record: the last record_time seconds, decimation × record_samples solver samples
+    d = protocol.decimation
+    start = protocol.number_of_steps - d * protocol.record_samples + 1
+    theta_el = gen.pole_pairs * angles[:, 0]
+    i_all = machine_currents(gen, psi, theta_el)
+    t_em_all = electromagnetic_torque_from_flux(gen, psi, theta_el)
+    history = mesh_deflections_and_forces(stage.law, angles, speeds, t_all)
+    fast = {"T_em": t_em_all}
+    for k, name in enumerate(("i_sa", "i_sb", "i_sc", "i_ra", "i_rb", "i_rc")):
+        fast[name] = i_all[:, k]
+    n = len(stage.node_planets)
+    for i in range(n):
+        fast[f"delta_sp{i}"] = history.deflection_sp[:, i]
+        fast[f"delta_rp{i}"] = history.deflection_rp[:, i]
+        fast[f"F_sp{i}"] = history.force_sp[:, i]
+        fast[f"F_rp{i}"] = history.force_rp[:, i]
+    # filter over the whole run (the filter's start-up lies in the settling time), then keep the record
+    keep = slice(start - 1, None, d)
+    series = {name: _decimate(values, d)[(start - 1) // d:][:protocol.record_samples] if d > 1 else
+              values[keep][:protocol.record_samples] for name, values in fast.items()}
+    time = t_all[keep][:protocol.record_samples]
+    series["v_sa"] = phase_voltages(grid, time)[:, 0]
+    for k, name in enumerate(_member_names(items)):
+        series[f"theta_{name}"] = angles[keep, k][:protocol.record_samples]
+        series[f"omega_{name}"] = speeds[keep, k][:protocol.record_samples]
+    # mean speeds over the record from the angles (exact for the record's rigid motion)
+    rec = slice(start - 1, None)
+    span = t_all[-1] - t_all[start - 1]
+    mean_speed = (angles[-1] - angles[start - 1]) / span
+    names = _member_names(items)
+    freqs = characteristic_frequencies(params.gearbox, mean_speed[0], mean_speed[1], float(np.mean(mean_speed[2:])))
+    torque_spectrum, current_spectrum = spectra_of(series, protocol.sample_rate, gen.rated_torque)
+    lines = line_table(torque_spectrum, current_spectrum, freqs, grid.frequency, protocol.search_hz,
+                       protocol.current_order)
+    min_force = {f"sp{i}": float(history.force_sp[rec, i].min()) for i in range(n)}
+    min_force.update({f"rp{i}": float(history.force_rp[rec, i].min()) for i in range(n)})
+    rpm = 30.0 / math.pi
+    metadata = {
+        "gearsig_version": __version__,
+        "versions": {"python": platform.python_version(), "exudyn": exu.GetVersionString(), "numpy": np.__version__,
+                     "scipy": scipy.__version__, "platform": platform.platform()},
+        "parameters_toml": dump_config(params),
+        "protocol": asdict(protocol),
+        "start": {"speed_sun_rpm": items.start.speed * rpm, "torque_Nm": items.start.torque,
+                  "carrier_torque_Nm": items.carrier_torque},
+        "mean_speed_rpm": {name: float(mean_speed[k] * rpm) for k, name in enumerate(names)},
+        "mean_torque_Nm": float(np.mean(series["T_em"])),
+        "characteristic_frequencies_hz": asdict(freqs),
+        "min_mesh_force_N": min_force,
+        "series_units": {name: _unit_of(name) for name in series},
+        "stiffness": protocol.stiffness,
+        "waveform": mesh_waveform(params, protocol),
+    }
+    return RunResult(time=time, series=series, lines=lines, metadata=metadata)
+
+
+def _unit_of(name: str) -> str:
+    return SERIES_UNITS.get(name.split("_")[0], SERIES_UNITS.get(name[:3], ""))
+
+
+def spectra_of(series: dict[str, np.ndarray], sample_rate: float, rated_torque: float) -> tuple[Spectrum, Spectrum]:
+    """T_em in dB relative to the rated torque, i_sa in dB relative to its largest line (SPEC.md section 6)."""
+    return (amplitude_spectrum(series["T_em"], sample_rate, reference=rated_torque),
+            amplitude_spectrum(series["i_sa"], sample_rate))
+
+
+def run_summary(result: RunResult) -> dict:
+    """The JSON object of ``gearsig run --json``."""
+    speeds = result.metadata["mean_speed_rpm"]
+    return {"mean_speed_sun_rpm": speeds["sun"], "mean_speed_carrier_rpm": speeds["carrier"],
+            "mean_torque_Nm": result.metadata["mean_torque_Nm"],
+            "lines": [line.as_dict() for line in result.lines],
+            "min_mesh_force_N": result.metadata["min_mesh_force_N"],
+            "solver_statistics": result.metadata["solver_statistics"],
+            "wall_s": result.metadata["wall_s"]}
