@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import platform
+import re
 import sys
 import time as wallclock
 from dataclasses import asdict
@@ -71,6 +72,29 @@ class Progress:
         self.stream.flush()
 
 
+class _Watchdog:
+    """Pre-step function: every ``every`` steps it checks that the sun's speed and the fluxes are finite
+    and stops the solver at once if not (so a diverged run ends where it diverged), and forwards to the
+    progress display."""
+
+    def __init__(self, sun_node: int, flux_node: int, progress=None, every: int = 200):
+        self.sun_node, self.flux_node, self.progress, self.every = sun_node, flux_node, progress, every
+        self.count = 0
+        self.failed_at: float | None = None
+
+    def __call__(self, mbs, t: float) -> bool:
+        self.count += 1
+        if self.count % self.every == 0:
+            speed = mbs.GetNodeOutput(self.sun_node, exu.OutputVariableType.Coordinates_t)
+            flux = mbs.GetNodeOutput(self.flux_node, exu.OutputVariableType.Coordinates)[0]
+            if not (math.isfinite(speed) and math.isfinite(flux)):
+                self.failed_at = t
+                return False
+            if self.progress is not None:
+                self.progress(mbs, t)
+        return True
+
+
 def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
     """Fixed-step, file-free, silent settings for a drive-train run.
 
@@ -89,7 +113,6 @@ def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
     ss.timeIntegration.newton.absoluteTolerance = protocol.newton_absolute_tolerance
     ss.timeIntegration.generalizedAlpha.spectralRadius = protocol.spectral_radius
     ss.displayStatistics = False
-    ss.displayComputationTime = False
     return ss
 
 
@@ -124,6 +147,18 @@ def _diagnose(mbs, items: DrivetrainItems, detail: str) -> RunDiverged:
     return RunDiverged(t, worst, detail)
 
 
+def _solver_reason(error: BaseException) -> str:
+    """The informative line of an Exudyn solver exception (it wraps user-function errors in prose)."""
+    lines = [l.strip() for l in str(error).splitlines() if l.strip()]
+    for line in lines:
+        if re.match(r"^[A-Za-z_]*(Error|Exception): ", line) and not line.startswith("ModelError"):
+            return line
+    for line in lines:
+        if "Newton" in line or "converge" in line:
+            return line
+    return type(error).__name__ + (f": {lines[0]}" if lines else "")
+
+
 def _stored(mbs, sensor: int) -> np.ndarray:
     return np.asarray(mbs.GetSensorStoredData(sensor))
 
@@ -153,16 +188,24 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     protocol.check_lines(max(list(torque_lines.values()) + list(current_lines.values())))
     carrier_speed = float(mbs.GetNodeParameter(items.stage.node_carrier, "initialVelocities")[0])
     check_time_step(params.gearbox, protocol.step, carrier_speed, waveform=mesh_waveform(params, protocol))
-    if progress is not None:
-        mbs.SetPreStepUserFunction(progress)
+    watchdog = _Watchdog(items.stage.node_sun, items.generator.flux_node, progress)
+    mbs.SetPreStepUserFunction(watchdog)
     mbs.Assemble()
     ss = simulation_settings(protocol)
     solve_start = wallclock.perf_counter()
+    # Exudyn prints its warnings and failure reports to stdout, which would corrupt --json output;
+    # a failure is reported by RunDiverged instead.
+    printing = exu.config.printToConsole
+    exu.config.printToConsole = False
     try:
         exu.SolveDynamic(mbs, ss, solverType=_solver_type(protocol), storeSolver=True, showHints=False,
                          showCausingItems=False)
-    except (exu.SolverError, RuntimeError) as error:
-        raise _diagnose(mbs, items, f"solver stopped ({str(error).strip().splitlines()[-1] if str(error) else 'no convergence'})") from None
+    except Exception as error:  # Exudyn raises several types (SolverError, errors from user functions)
+        raise _diagnose(mbs, items, f"the solver stopped ({_solver_reason(error)})") from None
+    finally:
+        exu.config.printToConsole = printing
+    if watchdog.failed_at is not None:
+        raise _diagnose(mbs, items, "the state became non-finite")
     solve_wall = wallclock.perf_counter() - solve_start
     solver = mbs.sys["dynamicSolver"]
     statistics = {"steps": int(solver.it.currentStepIndex), "newton_iterations": int(solver.it.newtonStepsCount),
@@ -229,7 +272,7 @@ def _post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, item
     rpm = 30.0 / math.pi
     metadata = {
         "gearsig_version": __version__,
-        "versions": {"python": platform.python_version(), "exudyn": exu.GetVersionString(), "numpy": np.__version__,
+        "versions": {"python": platform.python_version(), "exudyn": exu.__version__, "numpy": np.__version__,
                      "scipy": scipy.__version__, "platform": platform.platform()},
         "parameters_toml": dump_config(params),
         "protocol": asdict(protocol),

@@ -1,0 +1,222 @@
+"""The drive train end to end: gearbox + generator + drive in one Exudyn system (issue 5).
+
+Short forms run by default (CI); the paper's acceptance runs (1 s settle, 10 s record) are marked slow.
+Sources of the numbers: SPEC.md sections 2, 6 and 7 (Daneshi-Far et al., ICEM 2012).
+"""
+import contextlib
+import dataclasses
+import io
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coupling.cli import main
+from coupling.paper import reproduce_paper
+from coupling.presets import get_preset
+from coupling.protocol import RunProtocol
+from coupling.results import RunResult
+from coupling.run import RunDiverged, run_drivetrain
+from mbs_models.validation import ParameterError
+
+PAPER = get_preset("daneshi_far_2012")
+SHORT = dict(settle_time=0.2, record_time=2.0, resolution=0.5)
+
+
+def cli(argv):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return code, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    code, stdout, stderr = cli(["run", "--settle", "0.2", "--record", "2", "--out", str(out), "--json", "--quiet"])
+    assert code == 0, stderr
+    return json.loads(stdout), RunResult.load(out / "run.npz"), out
+
+
+@pytest.fixture(scope="module")
+def short_constant(tmp_path_factory):
+    return run_drivetrain(PAPER, RunProtocol(stiffness="constant", **SHORT))
+
+
+def lines_of(summary):
+    return {(l["signal"], l["name"]): l for l in summary["lines"]}
+
+
+def test_run_json_contract(short_run):
+    summary, _, _ = short_run
+    for key in ("mean_speed_sun_rpm", "mean_speed_carrier_rpm", "mean_torque_Nm", "lines", "wall_s"):
+        assert key in summary
+    for line in summary["lines"]:
+        assert set(line) == {"signal", "name", "predicted_hz", "found_hz", "level_db", "above_floor_db"}
+        assert line["signal"] in ("torque", "current")
+    names = {(l["signal"], l["name"]) for l in summary["lines"]}
+    for name in ("f_sg", "f_p", "f_m", "2f_m", "3f_m"):
+        assert ("torque", name) in names
+    for name in ("fs-f_sg", "fs+f_sg", "fs-f_p", "fs+f_p", "fs-f_m", "fs+f_m"):
+        assert ("current", name) in names
+
+
+def test_run_writes_every_output(short_run):
+    _, _, out = short_run
+    for name in ("run.npz", "lines.csv", "torque_spectrum.png", "current_spectrum.png", "current_time.png"):
+        assert (out / name).stat().st_size > 0
+    assert not [p for p in out.iterdir() if p.name.endswith(".partial")]
+
+
+def test_operating_point_matches_the_paper(short_run):
+    """SPEC.md section 2: sun about 1565 rpm, carrier about 512 rpm, T_em = -26 N m at full load."""
+    summary, result, _ = short_run
+    assert summary["mean_speed_sun_rpm"] == pytest.approx(1565, abs=3)
+    assert summary["mean_speed_carrier_rpm"] == pytest.approx(512, abs=1)
+    assert summary["mean_torque_Nm"] == pytest.approx(-26.0, rel=0.01)
+    speeds = result.metadata["mean_speed_rpm"]
+    # kinematics: ω_s/ω_c = 1 + rb_r/rb_s, planets ω_c (1 − rb_r/rb_p)
+    assert speeds["sun"] / speeds["carrier"] == pytest.approx(1 + 48.90 / 23.75, rel=1e-6)
+    assert speeds["planet0"] / speeds["carrier"] == pytest.approx(1 - 48.90 / 12.58, rel=1e-6)
+
+
+def test_power_balance_of_the_run(short_run):
+    """Drive power = electrical power into the grid + copper losses (steady state, mesh damping losses small)."""
+    _, result, _ = short_run
+    s = result.series
+    gen = PAPER.generator
+    p_grid = -(s["v_sa"] * s["i_sa"]).mean() * 3  # balanced: three equal phases on average
+    p_cu = gen.stator_resistance * (s["i_sa"] ** 2 + s["i_sb"] ** 2 + s["i_sc"] ** 2).mean() + \
+        gen.rotor_resistance * (s["i_ra"] ** 2 + s["i_rb"] ** 2 + s["i_rc"] ** 2).mean()
+    p_drive = result.metadata["start"]["carrier_torque_Nm"] * s["omega_carrier"].mean()
+    assert p_drive == pytest.approx(p_grid + p_cu, rel=5e-3)
+
+
+def test_gearbox_lines_in_torque_and_current(short_run):
+    summary, _, _ = short_run
+    lines = lines_of(summary)
+    for key in [("torque", "f_m"), ("torque", "2f_m"), ("torque", "3f_m"), ("current", "fs-f_m"), ("current", "fs+f_m")]:
+        line = lines[key]
+        assert abs(line["found_hz"] - line["predicted_hz"]) <= 0.5 + 1e-9, key
+        assert line["above_floor_db"] >= 20, key
+    # The rotation lines sit 1.5 Hz apart: 0.5 Hz bins find them, the floor band holds their neighbours;
+    # their heights are checked by the slow acceptance test with 0.1 Hz bins.
+    for key in [("torque", "f_sg"), ("torque", "f_p"), ("current", "fs-f_p"), ("current", "fs+f_p"),
+                ("current", "fs-f_sg"), ("current", "fs+f_sg")]:
+        line = lines[key]
+        assert abs(line["found_hz"] - line["predicted_hz"]) <= 0.5 + 1e-9, key
+    assert lines[("torque", "f_p")]["above_floor_db"] >= 6
+
+
+def test_mesh_frequency_of_the_mesh_force(short_run):
+    """The mesh force oscillates at f_m = Z_r f_carrier."""
+    _, result, _ = short_run
+    force = result.series["F_sp0"]
+    spectrum = np.abs(np.fft.rfft((force - force.mean()) * np.hanning(force.size)))
+    f = np.fft.rfftfreq(force.size, 1 / result.sample_rate)
+    f_m = 70 * result.metadata["mean_speed_rpm"]["carrier"] / 60
+    low = f < 1.5 * f_m  # above, the harmonics excite the sun-carrier mode near 8-10 kHz (SPEC.md 3)
+    assert f[low][np.argmax(spectrum[low])] == pytest.approx(f_m, abs=0.5)
+    strongest = f[np.argmax(spectrum)]
+    assert strongest / f_m == pytest.approx(round(strongest / f_m), abs=1e-3)  # a mesh harmonic
+    assert min(result.metadata["min_mesh_force_N"].values()) > 0  # reported for every mesh
+    assert len(result.metadata["min_mesh_force_N"]) == 6
+
+
+def test_constant_stiffness_removes_mesh_sidebands(short_run, short_constant):
+    """SPEC.md section 7 (Fig. 7c): with constant stiffness the mesh sidebands go, the sun ones stay."""
+    varying = lines_of(short_run[0])
+    constant = {(l.signal, l.name): l for l in short_constant.lines}
+    for name in ("fs-f_m", "fs+f_m"):
+        assert varying[("current", name)]["level_db"] - constant[("current", name)].level_db >= 40
+    for name in ("fs-f_sg", "fs+f_sg"):
+        assert abs(varying[("current", name)]["level_db"] - constant[("current", name)].level_db) < 3
+
+
+def test_result_exports(short_run, tmp_path):
+    from scipy.io import loadmat
+    _, result, _ = short_run
+    result.to_mat(tmp_path / "r.mat")
+    m = loadmat(tmp_path / "r.mat")
+    assert np.allclose(m["T_em"].ravel(), result.series["T_em"])
+    assert "parameters_toml" in result.metadata and "versions" in result.metadata
+    assert result.metadata["solver_statistics"]["steps"] >= 110000
+
+
+def test_bad_input_is_refused_before_running(tmp_path):
+    with pytest.raises(ParameterError, match="1/resolution"):
+        RunProtocol(record_time=5.0, resolution=0.1)
+    with pytest.raises(ParameterError, match="twice the highest line"):
+        run_drivetrain(PAPER, RunProtocol(sample_rate=2500.0, step=4e-5, **SHORT))
+    with pytest.raises(ParameterError, match="pull-out"):
+        run_drivetrain(PAPER, RunProtocol(load=5.0, **SHORT))
+    with pytest.raises(ParameterError, match="too coarse"):
+        run_drivetrain(PAPER, RunProtocol(step=1e-4, sample_rate=10000.0, **SHORT))
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, _, err = cli(["run", "--out", str(blocker / "sub"), "--quiet", "--settle", "0.2", "--record", "2"])
+    assert code == 2 and "--out" in err and "cannot be written" in err
+
+
+def test_divergence_stops_with_time_and_member_and_writes_nothing(tmp_path):
+    # explicit RK44 is unstable at this step for the planets' tens-of-kHz modes (EXUDYN_NOTES.md)
+    with pytest.raises(RunDiverged) as e:
+        run_drivetrain(PAPER, RunProtocol(solver="rk44", step=2.5e-5, sample_rate=20000.0, settle_time=0.1,
+                                          record_time=0.5, resolution=2.0))
+    assert 0 < e.value.time < 0.1 and e.value.member
+    out = tmp_path / "out"
+    code, _, err = cli(["run", "--solver", "rk44", "--step", "2.5e-5", "--sample-rate", "20000", "--settle", "0.1",
+                        "--record", "0.5", "--out", str(out), "--quiet"])
+    assert code == 3 and "diverged at t =" in err and "nothing was written" in err
+    assert list(out.iterdir()) == []
+
+
+def test_paper_command_short_form(tmp_path):
+    protocol = RunProtocol(settle_time=0.1, record_time=1.0, resolution=1.0)
+    written = reproduce_paper(PAPER, tmp_path, workers=2, protocol=protocol, loads=(0.5, 1.0))
+    for key in ("fig6", "fig7a", "fig7b", "fig7c", "fig8", "fig9", "report", "lines_vs_load"):
+        assert written[key].exists(), key
+    report = (tmp_path / "report.md").read_text()
+    assert "597.3" in report and "547.4" in report and "Constant mesh stiffness" in report
+    assert "Failed cases" not in report
+
+
+# ----------------------------------------------------------------------------------- the paper's acceptance
+@pytest.fixture(scope="module")
+def full_runs():
+    varying = run_drivetrain(PAPER, RunProtocol())
+    constant = run_drivetrain(PAPER, RunProtocol(stiffness="constant"))
+    return varying, constant
+
+
+@pytest.mark.slow
+def test_acceptance_full_load(full_runs):
+    varying, constant = full_runs
+    speeds = varying.metadata["mean_speed_rpm"]
+    assert speeds["sun"] == pytest.approx(1565, abs=3)
+    assert speeds["carrier"] == pytest.approx(512, abs=1)
+    assert varying.metadata["mean_torque_Nm"] == pytest.approx(-26, rel=0.01)
+    for name in ("f_sg", "f_p", "f_m", "3f_m"):
+        line = varying.line("torque", name)
+        assert abs(line.found_hz - line.predicted_hz) <= 0.3 and line.above_floor_db >= 20, line
+    for name in ("fs-f_sg", "fs+f_sg", "fs-f_p", "fs+f_p", "fs-f_m", "fs+f_m"):
+        line = varying.line("current", name)
+        assert abs(line.found_hz - line.predicted_hz) <= 0.3 and line.above_floor_db >= 20, line
+    for name in ("fs-f_m", "fs+f_m"):
+        assert varying.line("current", name).level_db - constant.line("current", name).level_db >= 40
+    for name in ("fs-f_sg", "fs+f_sg"):
+        assert constant.line("current", name).above_floor_db >= 20
+
+
+@pytest.mark.slow
+def test_spectra_converged_in_step_and_sampling_rate(full_runs):
+    """Halving the step, and doubling the output rate, change no listed line by more than 0.5 dB."""
+    base = full_runs[0]
+    for changed in (RunProtocol(step=1e-5), RunProtocol(sample_rate=50000.0)):
+        other = run_drivetrain(PAPER, changed)
+        for a, b in zip(base.lines, other.lines):
+            assert (a.signal, a.name) == (b.signal, b.name)
+            assert abs(a.level_db - b.level_db) <= 0.5, (a, b)
