@@ -1,6 +1,7 @@
 """Figures made from run results (never inside the simulation code). Agg backend: no window opens."""
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Sequence
@@ -30,11 +31,15 @@ def plot_spectrum(spectrum: Spectrum, lines: Sequence[Line], path: str | os.Path
     fig, ax = plt.subplots(figsize=(10, 4.5))
     keep = spectrum.frequency <= max_hz
     ax.plot(spectrum.frequency[keep], np.maximum(spectrum.level_db[keep], floor_db), lw=0.6, color="tab:blue")
-    for line in lines:
-        if line.found_hz <= max_hz:
-            ax.plot(line.found_hz, line.level_db, "v", color="tab:red", ms=5)
-            ax.annotate(f"{line.name}\n{line.found_hz:.1f} Hz", (line.found_hz, line.level_db),
-                        textcoords="offset points", xytext=(0, 8), ha="center", fontsize=7, color="tab:red")
+    previous, tier = -math.inf, 0
+    for line in sorted((l for l in lines if l.found_hz <= max_hz), key=lambda l: l.found_hz):
+        # neighbours closer than 8 % of the axis get their labels stacked, not printed on top of each other
+        tier = tier + 1 if line.found_hz - previous < 0.08 * max_hz else 0
+        previous = line.found_hz
+        ax.plot(line.found_hz, line.level_db, "v", color="tab:red", ms=5)
+        ax.annotate(f"{line.name} {line.found_hz:.1f} Hz", (line.found_hz, line.level_db),
+                    textcoords="offset points", xytext=(0, 8 + 11 * tier), ha="center", fontsize=7,
+                    color="tab:red")
     ax.set_xlim(0, max_hz)
     ax.set_xlabel("Frequency (Hz)")
     ax.set_ylabel(ylabel)
