@@ -220,3 +220,14 @@ def test_spectra_converged_in_step_and_sampling_rate(full_runs):
         for a, b in zip(base.lines, other.lines):
             assert (a.signal, a.name) == (b.signal, b.name)
             assert abs(a.level_db - b.level_db) <= 0.5, (a, b)
+
+
+def test_batch_keeps_finished_cases_when_one_fails(tmp_path):
+    from coupling.study import Case, run_cases
+    tiny = RunProtocol(settle_time=0.05, record_time=0.2, resolution=5.0)
+    cases = [Case("fine", PAPER, tiny), Case("impossible", PAPER, dataclasses.replace(tiny, load=5.0))]
+    outcomes = run_cases(cases, tmp_path, workers=1)
+    assert [o.name for o in outcomes] == ["fine", "impossible"]
+    assert outcomes[0].ok and (tmp_path / "fine" / "run.npz").exists()
+    assert not outcomes[1].ok and "pull-out" in outcomes[1].error
+    assert not (tmp_path / "impossible").exists()
