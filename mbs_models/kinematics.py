@@ -9,7 +9,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .parameters import GearboxParameters
+import numpy as np
+
+from . import mesh as _mesh
+from .parameters import GearboxParameters, stage_geometry, stage_inertia
+from .validation import ParameterError, require_choice, require_positive
 
 
 def carrier_speed_from_sun(gearbox: GearboxParameters, sun_speed: float) -> float:
@@ -55,3 +59,326 @@ def characteristic_frequencies(gearbox: GearboxParameters, sun_speed: float,
         f_c=abs(carrier_speed) / two_pi,
         f_m=mesh_frequency(gearbox, abs(carrier_speed)),
     )
+
+
+# ---------------------------------------------------------------------------
+# Mesh deflections, mesh law constants, post-processing, time-step limit
+# ---------------------------------------------------------------------------
+
+FIDELITIES = ("torsional", "planar")
+
+
+def sun_speed_from_carrier(gearbox: GearboxParameters, carrier_speed: float) -> float:
+    """ω_s = (1 + rb_r/rb_s) ω_c [rad/s] at zero deflection (SPEC.md section 3)."""
+    return carrier_speed * (1.0 + gearbox.ring.base_radius / gearbox.sun.base_radius)
+
+
+def planet_speed_relative(gearbox: GearboxParameters, carrier_speed: float) -> float:
+    """Planet speed on its pin, relative to the carrier: ω_p − ω_c = −(rb_r/rb_p) ω_c [rad/s]."""
+    return -carrier_speed * gearbox.ring.base_radius / gearbox.planet.base_radius
+
+
+def mesh_deflections(rb_sun: float, rb_planet: float, rb_ring: float, theta_sun, theta_carrier, theta_planet,
+                     theta_ring=0.0):
+    """Line-of-action deflections of the sun–planet and ring–planet meshes [m], torsional form, SPEC.md 3:
+
+        δ_sp,i = rb_s (θ_c − θ_s) + rb_p (θ_c − θ_i)
+        δ_rp,i = rb_r (θ_c − θ_r) + rb_p (θ_i − θ_c)
+
+    without the transmission error (which the caller subtracts: δ − e). δ > 0 means teeth pressed under the
+    nominal drive. Angles [rad] may be floats or arrays (broadcast); applied to speeds it gives δ̇. This is the
+    one deflection function of the package: the solver's user functions, the sensors, the post-processing and
+    the planar model's rotational part all call it.
+    """
+    relative_planet = theta_planet - theta_carrier
+    return (rb_sun * (theta_carrier - theta_sun) - rb_planet * relative_planet,
+            rb_ring * (theta_carrier - theta_ring) + rb_planet * relative_planet)
+
+
+def mesh_phase_cycles(teeth_sun: int, teeth_ring: int, theta_sun, theta_carrier, theta_ring=0.0):
+    """Mesh phases [cycles]: φ_sp = Z_s (θ_s − θ_c)/2π, φ_rp = Z_r (θ_c − θ_r)/2π (SPEC.md section 3)."""
+    inv = 1.0 / (2.0 * math.pi)
+    return teeth_sun * (theta_sun - theta_carrier) * inv, teeth_ring * (theta_carrier - theta_ring) * inv
+
+
+@dataclass(frozen=True)
+class StageMeshLaw:
+    """Every constant of a stage's mesh law, resolved once from the parameters (SI units).
+
+    Shared by the Exudyn connectors, the sensors and :func:`mesh_deflections_and_forces`, so that they
+    cannot disagree.
+    """
+
+    rb_sun: float
+    rb_planet: float
+    rb_ring: float
+    teeth_sun: int
+    teeth_ring: int
+    planet_angles: tuple[float, ...]  # ψ_n [rad]
+    gamma_sp: tuple[float, ...]  # phase offsets [cycles]
+    gamma_rp: tuple[float, ...]
+    waveform: str
+    k_min: float  # N/m
+    contact_ratio_sp: float
+    contact_ratio_rp: float
+    harmonics: int
+    smoothing: float
+    damping_sp: float  # N s/m, eq. (18)
+    damping_rp: float  # N s/m, eq. (19)
+    contact_law: str
+    te_form: str
+    te_amplitudes: tuple[float, float, float]  # (sun, planet, ring) [m]
+    te_phases: tuple[float, float, float]  # [rad]
+    centre_distance: float = 0.0  # a [m] (planar deflections)
+    pressure_angle_sp: float = 0.0  # α_s [rad]
+    pressure_angle_rp: float = 0.0  # α_r [rad]
+
+    @property
+    def number_of_planets(self) -> int:
+        return len(self.planet_angles)
+
+    @property
+    def mean_stiffness_sp(self) -> float:
+        return self.contact_ratio_sp * self.k_min
+
+    @property
+    def mean_stiffness_rp(self) -> float:
+        return self.contact_ratio_rp * self.k_min
+
+    @property
+    def in_phase(self) -> bool:
+        """All sun–planet meshes share one phase, and all ring–planet meshes another."""
+        return len(set(self.gamma_sp)) == 1 and len(set(self.gamma_rp)) == 1
+
+
+def resolve_mesh_law(gearbox: GearboxParameters, sun_extra_inertia: float = 0.0, waveform: str | None = None,
+                     phasing: str | None = None, contact_law: str | None = None, te_form: str | None = None,
+                     transmission_error: bool = True, damping: bool = True) -> StageMeshLaw:
+    """Mesh law constants of ``gearbox``: stiffness (20)-(23), phasing, TE (17), damping (18)-(19).
+
+    The keyword overrides replace the corresponding ``gearbox.mesh`` / ``gearbox.transmission_error`` setting
+    (names are checked: a wrong one raises ParameterError listing the valid ones). ``sun_extra_inertia``
+    [kg·m²] is what is lumped into the sun (generator rotor), which enters eq. (18).
+    ``transmission_error=False`` zeroes the TE amplitudes, ``damping=False`` the mesh damping.
+    """
+    mesh = gearbox.mesh
+    waveform = require_choice("waveform", waveform if waveform is not None else mesh.waveform, _mesh.WAVEFORMS)
+    phasing = require_choice("phasing", phasing if phasing is not None else mesh.phasing, _mesh.PHASINGS)
+    contact_law = require_choice("contact_law", contact_law if contact_law is not None else mesh.contact_law,
+                                 _mesh.CONTACT_LAWS)
+    te = gearbox.transmission_error
+    te_form = require_choice("te_form", te_form if te_form is not None else te.form, _mesh.TE_FORMS)
+    geo = stage_geometry(gearbox)
+    inertia = stage_inertia(gearbox, sun_extra_inertia)
+    gamma_sp, gamma_rp = _mesh.mesh_phases(phasing, gearbox.sun.teeth, gearbox.ring.teeth, gearbox.planet_angles,
+                                           mesh.sun_ring_phase)
+    amplitudes = (te.amplitude_sun, te.amplitude_planet, te.amplitude_ring) if transmission_error else (0.0,) * 3
+    return StageMeshLaw(
+        rb_sun=gearbox.sun.base_radius, rb_planet=gearbox.planet.base_radius, rb_ring=gearbox.ring.base_radius,
+        teeth_sun=gearbox.sun.teeth, teeth_ring=gearbox.ring.teeth, planet_angles=tuple(gearbox.planet_angles),
+        gamma_sp=tuple(float(g) for g in gamma_sp), gamma_rp=tuple(float(g) for g in gamma_rp),
+        waveform=waveform, k_min=geo.k_min, contact_ratio_sp=geo.contact_ratio_sp,
+        contact_ratio_rp=geo.contact_ratio_rp, harmonics=mesh.harmonics, smoothing=mesh.smoothing,
+        damping_sp=inertia.damping_sp if damping else 0.0, damping_rp=inertia.damping_rp if damping else 0.0,
+        contact_law=contact_law, te_form=te_form, te_amplitudes=amplitudes,
+        te_phases=(te.phase_sun, te.phase_planet, te.phase_ring), centre_distance=gearbox.centre_distance,
+        pressure_angle_sp=geo.pressure_angle_sp, pressure_angle_rp=geo.pressure_angle_rp)
+
+
+@dataclass(frozen=True)
+class MeshHistory:
+    """Every mesh's state over a record, arrays of shape (samples, N planets), SI units."""
+
+    time: np.ndarray
+    deflection_sp: np.ndarray  # m, δ − e
+    deflection_rp: np.ndarray
+    deflection_rate_sp: np.ndarray  # m/s
+    deflection_rate_rp: np.ndarray
+    stiffness_sp: np.ndarray  # N/m
+    stiffness_rp: np.ndarray
+    force_sp: np.ndarray  # N
+    force_rp: np.ndarray
+
+    @property
+    def min_force(self) -> float:
+        """The smallest mesh force of the record [N] (< 0: the linear law lets the teeth pull)."""
+        return float(min(self.force_sp.min(), self.force_rp.min()))
+
+
+def mesh_deflections_and_forces(law: StageMeshLaw, angles, speeds, time=None) -> MeshHistory:
+    """Deflections, stiffnesses and forces of every mesh from recorded coordinates (torsional form).
+
+    law : from :func:`resolve_mesh_law` (or ``PlanetaryStageItems.law``)
+    angles, speeds : arrays (samples, 2 + N [+ 1]) in the stage's coordinate order
+        [θ_sun, θ_carrier, θ_planet_0 .. θ_planet_N−1, (θ_ring if the ring turns)] [rad], [rad/s]
+    time : sample times [s] (only stored)
+    The same law as the solver's connectors (SPEC.md section 3; eqs. (17)-(20)), vectorised.
+    """
+    q = np.atleast_2d(np.asarray(angles, dtype=float))
+    w = np.atleast_2d(np.asarray(speeds, dtype=float))
+    n = law.number_of_planets
+    if q.shape[1] not in (2 + n, 3 + n) or w.shape != q.shape:
+        raise ParameterError("angles", q.shape, f"must have 2 + N = {2 + n} (or {3 + n} with a turning ring) "
+                             f"columns, and speeds the same shape {w.shape}")
+    ths, thc, thp = q[:, :1], q[:, 1:2], q[:, 2:2 + n]
+    ws, wc, wp = w[:, :1], w[:, 1:2], w[:, 2:2 + n]
+    thr = q[:, 2 + n:3 + n] if q.shape[1] == 3 + n else 0.0
+    wr = w[:, 2 + n:3 + n] if q.shape[1] == 3 + n else 0.0
+    psi = np.asarray(law.planet_angles)[None, :]
+    d_sp, d_rp = mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, ths, thc, thp, thr)
+    v_sp, v_rp = mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, ws, wc, wp, wr)
+    e_sp, e_rp, ed_sp, ed_rp = _mesh.transmission_errors(law.te_form, law.te_amplitudes, law.te_phases, ths, thc,
+                                                        thp, psi, thr, ws, wc, wp, wr)
+    d_sp, d_rp, v_sp, v_rp = d_sp - e_sp, d_rp - e_rp, v_sp - ed_sp, v_rp - ed_rp
+    phi_sp, phi_rp = mesh_phase_cycles(law.teeth_sun, law.teeth_ring, ths, thc, thr)
+    k_sp = _mesh.mesh_stiffness(phi_sp - np.asarray(law.gamma_sp)[None, :], law.waveform, law.k_min,
+                                law.contact_ratio_sp, 0.0, law.harmonics, law.smoothing)
+    k_rp = _mesh.mesh_stiffness(phi_rp - np.asarray(law.gamma_rp)[None, :], law.waveform, law.k_min,
+                                law.contact_ratio_rp, 0.0, law.harmonics, law.smoothing)
+    f_sp = _mesh.mesh_force(k_sp, d_sp, v_sp, law.damping_sp, law.contact_law)
+    f_rp = _mesh.mesh_force(k_rp, d_rp, v_rp, law.damping_rp, law.contact_law)
+    t = np.arange(q.shape[0], dtype=float) if time is None else np.asarray(time, dtype=float)
+    return MeshHistory(t, d_sp, d_rp, v_sp, v_rp, k_sp, k_rp, f_sp, f_rp)
+
+
+def static_mesh_force(gearbox: GearboxParameters, carrier_torque: float) -> float:
+    """Static force of every mesh [N] with equal load sharing: F = T_c / (N (rb_s + rb_r)) (SPEC.md 3)."""
+    return carrier_torque / (gearbox.number_of_planets * (gearbox.sun.base_radius + gearbox.ring.base_radius))
+
+
+def highest_excitation_frequency(gearbox: GearboxParameters, carrier_speed: float, waveform: str | None = None,
+                                 harmonics: int | None = None) -> float:
+    """Highest mesh-stiffness harmonic the run must resolve [Hz]: H·f_m.
+
+    'fourier': H = its number of harmonics; 'smoothed': H = ceil(1/smoothing) (the kernel cuts above that);
+    'rectangular' (infinitely many): H = ``harmonics`` (default the mesh setting's), the band the user
+    wants resolved; 'constant': the transmission error's and rotations' frequencies only (H = 1).
+    """
+    waveform = require_choice("waveform", waveform or gearbox.mesh.waveform, _mesh.WAVEFORMS)
+    h = gearbox.mesh.harmonics if harmonics is None else harmonics
+    if waveform == "smoothed":
+        h = math.ceil(1.0 / gearbox.mesh.smoothing)
+    elif waveform == "constant":
+        h = 1
+    return h * mesh_frequency(gearbox, abs(carrier_speed))
+
+
+def check_time_step(gearbox: GearboxParameters, step: float, carrier_speed: float, waveform: str | None = None,
+                    harmonics: int | None = None, steps_per_period: float = 6.0) -> float:
+    """Refuse a time step [s] too coarse for the mesh frequency and the harmonics asked for.
+
+    The limit is h_max = 1 / (steps_per_period · H · f_m), f_m = Z_r ω_c/2π (eq. (25)), H from
+    :func:`highest_excitation_frequency`. With the default 6 steps per period of the highest harmonic the
+    paper's case (10 harmonics of 597 Hz) allows 2.79e-5 s, in line with the accuracy study of
+    EXUDYN_NOTES.md (GeneralizedAlpha within 0.5 dB at 2.5e-5 s). Returns h_max.
+    """
+    step = require_positive("time_step", step)
+    f_top = highest_excitation_frequency(gearbox, carrier_speed, waveform, harmonics)
+    if f_top <= 0.0:
+        return math.inf
+    limit = 1.0 / (steps_per_period * f_top)
+    if step > limit:
+        raise ParameterError(
+            "time_step", step,
+            f"too coarse: the mesh stiffness reaches {f_top:.1f} Hz (harmonic {f_top / mesh_frequency(gearbox, abs(carrier_speed)):.0f} "
+            f"of f_m = {mesh_frequency(gearbox, abs(carrier_speed)):.1f} Hz at carrier speed {carrier_speed:g} rad/s); "
+            f"{steps_per_period:g} steps per period need a step <= {limit:.3e} s")
+    return limit
+
+
+def planar_mesh_deflections(rb_sun: float, rb_planet: float, rb_ring: float, centre_distance: float,
+                            psi: float, alpha_sp: float, alpha_rp: float,
+                            sun: tuple, theta_carrier, planet: tuple, ring: tuple = (0.0, 0.0, 0.0),
+                            cos=math.cos, sin=math.sin):
+    """Mesh deflections of planet n in the planar model [m] and their gradients (SPEC.md section 3).
+
+    Lin and Parker (J. Vib. Acoust. 1999), written with inertial coordinates and the frame that turns with
+    the carrier's actual angle θ_c, and with the sign of the torsional form (δ > 0 pressed):
+
+        δ_sp = δ_sp,tors + x_s sin ψ_sn − y_s cos ψ_sn + ζ_n sin α_s + η_n cos α_s
+        δ_rp = δ_rp,tors + x_r sin ψ_rn − y_r cos ψ_rn − ζ_n sin α_r + η_n cos α_r
+
+    (the translation terms projected in the inertial frame at ψ_n + θ_c), δ_*,tors from
+    :func:`mesh_deflections`. sun = (X_s, Y_s, θ_s), planet = (X_n, Y_n, θ_n), ring = (X_r, Y_r, θ_r): centre
+    displacements [m] from the reference positions (0 for central members, a(cos ψ_n, sin ψ_n) for planets)
+    and absolute angles [rad]. ζ_n, η_n are the planet's radial/tangential displacements from its nominal
+    position a e_r(θ_c + ψ_n). The rigid-pin motion (ζ = η = 0, central members centred) gives the torsional
+    deflections exactly, and the rotation of the frame enters only at second order.
+
+    Returns (δ_sp, g_sp, δ_rp, g_rp): g_sp = ∂δ_sp/∂(X_s, Y_s, θ_s, θ_c, X_n, Y_n, θ_n),
+    g_rp = ∂δ_rp/∂(θ_c, X_n, Y_n, θ_n, X_r, Y_r, θ_r); the generalized mesh forces are −F g.
+    """
+    xs, ys, ths = sun
+    xp, yp, thp = planet
+    xr, yr, thr = ring
+    a = centre_distance
+    big_psi = theta_carrier + psi
+    cp, sp = cos(big_psi), sin(big_psi)
+    px = a * cos(psi) + xp
+    py = a * sin(psi) + yp
+    zeta = cp * px + sp * py - a
+    eta = -sp * px + cp * py
+    ca_s, sa_s, ca_r, sa_r = math.cos(alpha_sp), math.sin(alpha_sp), math.cos(alpha_rp), math.sin(alpha_rp)
+    cs, ss = cp * ca_s + sp * sa_s, sp * ca_s - cp * sa_s  # angle ψ_n + θ_c − α_s
+    cr, sr = cp * ca_r - sp * sa_r, sp * ca_r + cp * sa_r  # angle ψ_n + θ_c + α_r
+    d_sp_t, d_rp_t = mesh_deflections(rb_sun, rb_planet, rb_ring, ths, theta_carrier, thp, thr)
+    d_sp = d_sp_t + xs * ss - ys * cs + zeta * sa_s + eta * ca_s
+    d_rp = d_rp_t + xr * sr - yr * cr - zeta * sa_r + eta * ca_r
+    g_sp = (ss, -cs, -rb_sun,
+            rb_sun + rb_planet + xs * cs + ys * ss + eta * sa_s - (zeta + a) * ca_s,
+            sa_s * cp - ca_s * sp, sa_s * sp + ca_s * cp, -rb_planet)
+    g_rp = (rb_ring - rb_planet + xr * cr + yr * sr - eta * sa_r - (zeta + a) * ca_r,
+            -sa_r * cp - ca_r * sp, -sa_r * sp + ca_r * cp, rb_planet,
+            sr, -cr, -rb_ring)
+    return d_sp, g_sp, d_rp, g_rp
+
+
+def planar_mesh_deflections_and_forces(law: StageMeshLaw, coordinates, velocities, time=None) -> MeshHistory:
+    """Every mesh's deflection and force from recorded planar coordinates (the planar model's law, vectorised).
+
+    coordinates, velocities : arrays (samples, 3 (2 + N [+ 1])): (x, y, θ) of [sun, carrier, planets, (ring)]
+        in the stage's node order, displacements [m] from the reference positions and absolute angles [rad]
+    Uses :func:`planar_mesh_deflections` (Lin and Parker 1999, torsional sign) with numpy's cos/sin; δ̇ = g·q̇.
+    """
+    q = np.atleast_2d(np.asarray(coordinates, dtype=float))
+    v = np.atleast_2d(np.asarray(velocities, dtype=float))
+    n = law.number_of_planets
+    if q.shape[1] not in (3 * (2 + n), 3 * (3 + n)) or v.shape != q.shape:
+        raise ParameterError("coordinates", q.shape, f"must have 3 (2 + N) = {3 * (2 + n)} (or {3 * (3 + n)} with a "
+                             f"ring body) columns, and velocities the same shape")
+    ring_body = q.shape[1] == 3 * (3 + n)
+    zero = np.zeros(q.shape[0])
+    sun, sun_t = (q[:, 0], q[:, 1], q[:, 2]), (v[:, 0], v[:, 1], v[:, 2])
+    thc, wc = q[:, 5], v[:, 5]
+    j = 3 * (2 + n)
+    ring = (q[:, j], q[:, j + 1], q[:, j + 2]) if ring_body else (zero, zero, zero)
+    ring_t = (v[:, j], v[:, j + 1], v[:, j + 2]) if ring_body else (zero, zero, zero)
+    phi_sp, phi_rp = mesh_phase_cycles(law.teeth_sun, law.teeth_ring, sun[2], thc, ring[2])
+    cols = {name: [] for name in ("d_sp", "d_rp", "v_sp", "v_rp", "k_sp", "k_rp", "f_sp", "f_rp")}
+    for i, psi in enumerate(law.planet_angles):
+        k = 6 + 3 * i
+        planet, planet_t = (q[:, k], q[:, k + 1], q[:, k + 2]), (v[:, k], v[:, k + 1], v[:, k + 2])
+        d_sp, g_sp, d_rp, g_rp = planar_mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, law.centre_distance,
+                                                         psi, law.pressure_angle_sp, law.pressure_angle_rp, sun, thc,
+                                                         planet, ring, cos=np.cos, sin=np.sin)
+        rates_sp = (*sun_t, wc, *planet_t)
+        rates_rp = (wc, *planet_t, *ring_t)
+        v_sp = sum(g * r for g, r in zip(g_sp, rates_sp))
+        v_rp = sum(g * r for g, r in zip(g_rp, rates_rp))
+        e_sp, e_rp, ed_sp, ed_rp = _mesh.transmission_errors(law.te_form, law.te_amplitudes, law.te_phases, sun[2], thc,
+                                                            planet[2], psi, ring[2], sun_t[2], wc, planet_t[2],
+                                                            ring_t[2])
+        d_sp, d_rp, v_sp, v_rp = d_sp - e_sp, d_rp - e_rp, v_sp - ed_sp, v_rp - ed_rp
+        k_sp = _mesh.mesh_stiffness(phi_sp - law.gamma_sp[i], law.waveform, law.k_min, law.contact_ratio_sp, 0.0,
+                                    law.harmonics, law.smoothing)
+        k_rp = _mesh.mesh_stiffness(phi_rp - law.gamma_rp[i], law.waveform, law.k_min, law.contact_ratio_rp, 0.0,
+                                    law.harmonics, law.smoothing)
+        for name, value in (("d_sp", d_sp), ("d_rp", d_rp), ("v_sp", v_sp), ("v_rp", v_rp), ("k_sp", k_sp),
+                            ("k_rp", k_rp),
+                            ("f_sp", _mesh.mesh_force(k_sp, d_sp, v_sp, law.damping_sp, law.contact_law)),
+                            ("f_rp", _mesh.mesh_force(k_rp, d_rp, v_rp, law.damping_rp, law.contact_law))):
+            cols[name].append(value)
+    arr = {name: np.column_stack(values) for name, values in cols.items()}
+    t = np.arange(q.shape[0], dtype=float) if time is None else np.asarray(time, dtype=float)
+    return MeshHistory(t, arr["d_sp"], arr["d_rp"], arr["v_sp"], arr["v_rp"], arr["k_sp"], arr["k_rp"], arr["f_sp"],
+                       arr["f_rp"])

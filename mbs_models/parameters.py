@@ -128,6 +128,8 @@ class MeshSettings:
     contact_law : 'linear' (force may change sign: the paper) or 'contact_loss'
         (no force while the deflection is negative)
     damping_ratio : ζ of eqs. (18)-(19) [-]
+    sun_ring_phase : 'geometric' phasing's offset γ_rs between a planet's ring and sun meshes [cycles]
+        (Parker and Lin 2004; it depends on tooth thickness, which these parameters do not hold)
     """
 
     UNITS: ClassVar[dict[str, str]] = {"k_min": "N/m"}
@@ -141,8 +143,10 @@ class MeshSettings:
     phasing: str = "in_phase"
     contact_law: str = "linear"
     damping_ratio: float = 0.07
+    sun_ring_phase: float = 0.0
 
     def __post_init__(self):
+        require_finite("sun_ring_phase", self.sun_ring_phase)
         if self.k_min is not None:
             require_positive("k_min", self.k_min)
         for name in ("contact_ratio_sp", "contact_ratio_rp"):
@@ -192,6 +196,89 @@ class TransmissionError:
 
 
 @dataclass(frozen=True)
+class Bearing:
+    """An isotropic in-plane bearing of one member (planar fidelity; SPEC.md section 3, Lin and Parker 1999).
+
+    stiffness : radial stiffness k [N/m] in x and y; None = rigid (a joint, no translation)
+    damping : viscous damping [N·s/m] in x and y
+    """
+
+    UNITS: ClassVar[dict[str, str]] = {"stiffness": "N/m", "damping": "N*s/m"}
+
+    stiffness: float | None = None
+    damping: float = 0.0
+
+    def __post_init__(self):
+        if self.stiffness is not None:
+            require_positive("stiffness", self.stiffness)
+        require_non_negative("damping", self.damping)
+
+    @property
+    def rigid(self) -> bool:
+        return self.stiffness is None
+
+
+@dataclass(frozen=True)
+class StageSupports:
+    """How the members are held (SPEC.md section 3).
+
+    sun, carrier, ring : the central members' bearings (planar fidelity only)
+    planet : every planet's pin bearing on the carrier (planar fidelity only)
+    ring_torsional_stiffness : the ring's torsional support [N·m/rad]; None = ring fixed (θ_r = 0)
+    ring_torsional_damping : [N·m·s/rad]
+    """
+
+    UNITS: ClassVar[dict[str, str]] = {"ring_torsional_stiffness": "N*m/rad", "ring_torsional_damping": "N*m*s/rad"}
+
+    sun: Bearing = field(default_factory=Bearing)
+    carrier: Bearing = field(default_factory=Bearing)
+    planet: Bearing = field(default_factory=Bearing)
+    ring: Bearing = field(default_factory=Bearing)
+    ring_torsional_stiffness: float | None = None
+    ring_torsional_damping: float = 0.0
+
+    def __post_init__(self):
+        for name in ("sun", "carrier", "planet", "ring"):
+            if not isinstance(getattr(self, name), Bearing):
+                raise ParameterError(name, getattr(self, name), "must be a Bearing")
+        if self.ring_torsional_stiffness is not None:
+            require_positive("ring_torsional_stiffness", self.ring_torsional_stiffness)
+        require_non_negative("ring_torsional_damping", self.ring_torsional_damping)
+
+    @property
+    def ring_fixed(self) -> bool:
+        """True when the ring neither turns nor translates (the paper's stage)."""
+        return self.ring_torsional_stiffness is None and self.ring.rigid
+
+
+@dataclass(frozen=True)
+class Shaft:
+    """A torsionally elastic shaft between two bodies (e.g. gearbox output to generator rotor).
+
+    torsional_stiffness : [N·m/rad];  torsional_damping : [N·m·s/rad];  inertia : [kg·m²]
+    inertia_model : 'ends' (half of the inertia lumped on each end) or 'body' (a middle body of its own,
+        joined to each end by a spring of twice the stiffness)
+    """
+
+    UNITS: ClassVar[dict[str, str]] = {"torsional_stiffness": "N*m/rad", "torsional_damping": "N*m*s/rad",
+                                       "inertia": "kg*m^2"}
+    INERTIA_MODELS: ClassVar[tuple[str, ...]] = ("ends", "body")
+
+    torsional_stiffness: float
+    torsional_damping: float = 0.0
+    inertia: float = 0.0
+    inertia_model: str = "ends"
+
+    def __post_init__(self):
+        require_positive("torsional_stiffness", self.torsional_stiffness)
+        require_non_negative("torsional_damping", self.torsional_damping)
+        require_non_negative("inertia", self.inertia)
+        require_choice("inertia_model", self.inertia_model, self.INERTIA_MODELS)
+        if self.inertia_model == "body" and self.inertia <= 0.0:
+            raise ParameterError("inertia", self.inertia, "must be > 0 with inertia_model = 'body'")
+
+
+@dataclass(frozen=True)
 class GearboxParameters:
     """A single planetary stage with fixed ring: carrier = input, sun = output.
 
@@ -202,6 +289,8 @@ class GearboxParameters:
         ((Z_s + Z_r) ψ_n / 2π not an integer), as the paper does with 120°
     base_pitch_tolerance : allowed relative difference of base pitches of
         meshing gears (Table II differs by 0.05 %)
+    supports : bearings of every member and the ring's torsional support (default: rigid, ring fixed)
+    output_shaft : an elastic shaft from the sun to the generator, or None (rotor lumped into the sun)
     """
 
     UNITS: ClassVar[dict[str, str]] = {"centre_distance": "m", "planet_angles": "rad"}
@@ -217,13 +306,17 @@ class GearboxParameters:
     mesh: MeshSettings = field(default_factory=MeshSettings)
     transmission_error: TransmissionError = field(default_factory=TransmissionError)
     base_pitch_tolerance: float = 1e-3
+    supports: StageSupports = field(default_factory=StageSupports)
+    output_shaft: Shaft | None = None
 
     def __post_init__(self):
         for name, cls in (("sun", GearWheel), ("planet", GearWheel), ("ring", GearWheel),
                           ("carrier", Carrier), ("material", Material), ("mesh", MeshSettings),
-                          ("transmission_error", TransmissionError)):
+                          ("transmission_error", TransmissionError), ("supports", StageSupports)):
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(name, getattr(self, name), f"must be a {cls.__name__}")
+        if self.output_shaft is not None and not isinstance(self.output_shaft, Shaft):
+            raise ParameterError("output_shaft", self.output_shaft, "must be a Shaft or None")
         object.__setattr__(self, "planet_angles", tuple(float(a) for a in self.planet_angles))
         require_positive("base_pitch_tolerance", self.base_pitch_tolerance)
         self._check_teeth()
