@@ -1,0 +1,242 @@
+"""Planar fidelity of the planetary stage: rotation and in-plane translation of every member (SPEC.md section 3).
+
+Each member is a NodeRigidBody2D (x, y, θ; θ accumulates) with an ObjectRigidBody2D. Central members (sun,
+carrier, ring) are held to ground in x and y by a rigid joint (ObjectConnectorCoordinate, exact) or a bearing
+(ObjectConnectorCoordinateSpringDamper on x and on y: isotropic stiffness and damping); planets sit on the
+carrier on a rigid pin (ObjectJointRevolute2D) or a pin bearing (ObjectConnectorCartesianSpringDamper between
+the carrier's pin point and the planet centre). The ring is fixed (no body), or a body with its bearing and a
+torsional support (spring, or a constraint when only its bearing is elastic).
+
+The meshes are one ObjectGenericODE2 over all nodes, whose user function evaluates
+:func:`mbs_models.kinematics.planar_mesh_deflections` (Lin and Parker 1999 with the torsional form's sign)
+and returns Q = −F ∂δ/∂q. Because the planets are bodies of their own, the carrier's inertia here is J_c
+(the N M_p a² of the torsional form comes from the planets' masses through the pins, as do the centripetal
+and Coriolis terms).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from . import mesh as _mesh
+from .kinematics import StageMeshLaw, planar_mesh_deflections
+from .parameters import GearboxParameters, stage_geometry, stage_inertia
+
+
+def _planar_state_function(law: StageMeshLaw, centre_distance: float, alpha_sp: float, alpha_rp: float):
+    """state(i, sun3, θ_c, planet3, ring3, sun3_t, ω_c, planet3_t, ring3_t, k_sp, k_rp) →
+    (δ_sp, F_sp, g_sp, δ_rp, F_rp, g_rp): the planar mesh law of planet i (floats)."""
+    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
+    c_sp, c_rp = law.damping_sp, law.damping_rp
+    psi = law.planet_angles
+    amps, phases, form = law.te_amplitudes, law.te_phases, law.te_form
+    with_te = any(x != 0.0 for x in amps)
+    contact_loss = law.contact_law == "contact_loss"
+    te, cos, sin = _mesh.transmission_errors, math.cos, math.sin
+    a = centre_distance
+
+    def state(i, sun, thc, planet, ring, sun_t, wc, planet_t, ring_t, ksp, krp):
+        d_sp, g_sp, d_rp, g_rp = planar_mesh_deflections(rbs, rbp, rbr, a, psi[i], alpha_sp, alpha_rp, sun, thc,
+                                                         planet, ring)
+        v_sp = (g_sp[0] * sun_t[0] + g_sp[1] * sun_t[1] + g_sp[2] * sun_t[2] + g_sp[3] * wc
+                + g_sp[4] * planet_t[0] + g_sp[5] * planet_t[1] + g_sp[6] * planet_t[2])
+        v_rp = (g_rp[0] * wc + g_rp[1] * planet_t[0] + g_rp[2] * planet_t[1] + g_rp[3] * planet_t[2]
+                + g_rp[4] * ring_t[0] + g_rp[5] * ring_t[1] + g_rp[6] * ring_t[2])
+        if with_te:
+            e_sp, e_rp, ed_sp, ed_rp = te(form, amps, phases, sun[2], thc, planet[2], psi[i], ring[2], sun_t[2], wc,
+                                          planet_t[2], ring_t[2], cos, sin)
+            d_sp -= e_sp
+            d_rp -= e_rp
+            v_sp -= ed_sp
+            v_rp -= ed_rp
+        f_sp = ksp * d_sp + c_sp * v_sp
+        f_rp = krp * d_rp + c_rp * v_rp
+        if contact_loss:  # no force while apart; separating teeth cannot pull (mesh.mesh_force)
+            if d_sp < 0.0 or f_sp < 0.0:
+                f_sp = 0.0
+            if d_rp < 0.0 or f_rp < 0.0:
+                f_rp = 0.0
+        return d_sp, f_sp, g_sp, d_rp, f_rp, g_rp
+
+    return state
+
+
+def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_extra_inertia: float = 0.0,
+                     carrier_extra_inertia: float = 0.0, initial_carrier_speed: float = 0.0,
+                     preload_carrier_torque: float = 0.0, mesh_sensors: str = "per_mesh", node_sensors: bool = True,
+                     prefix: str = "stage"):
+    """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`."""
+    import exudyn as exu
+    from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeRigid, NodePointGround,
+                                      NodeRigidBody2D, ObjectConnectorCartesianSpringDamper, ObjectConnectorCoordinate,
+                                      ObjectConnectorCoordinateSpringDamper, ObjectGenericODE2, ObjectJointRevolute2D,
+                                      ObjectRigidBody2D, SensorNode, SensorUserFunction)
+
+    from .stage import PlanetaryStageItems, initial_state
+    n = law.number_of_planets
+    geo = stage_geometry(gearbox)
+    inertia = stage_inertia(gearbox, sun_extra_inertia)
+    supports = gearbox.supports
+    a = gearbox.centre_distance
+    ring_body = not supports.ring_fixed
+    angles, speeds = initial_state(gearbox, law, initial_carrier_speed, preload_carrier_torque)
+    wc = initial_carrier_speed
+
+    node_ground = mbs.AddNode(NodePointGround())
+    marker_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node_ground, coordinate=0))
+    support_items: list[int] = []
+
+    def body(name, mass, j, ref_xy, v_xy, angle, speed):
+        node = mbs.AddNode(NodeRigidBody2D(name=f"{prefix}_{name}", referenceCoordinates=[ref_xy[0], ref_xy[1], 0.0],
+                                           initialCoordinates=[0.0, 0.0, angle],
+                                           initialVelocities=[v_xy[0], v_xy[1], speed]))
+        obj = mbs.AddObject(ObjectRigidBody2D(name=f"{prefix}_{name}_body", mass=mass, inertia=j, nodeNumber=node))
+        markers = [mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=c)) for c in range(3)]
+        return node, obj, markers
+
+    def hold(markers, bearing):
+        for m in markers[:2]:
+            if bearing.rigid:
+                support_items.append(mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[marker_ground, m])))
+            else:
+                support_items.append(mbs.AddObject(ObjectConnectorCoordinateSpringDamper(
+                    markerNumbers=[marker_ground, m], stiffness=bearing.stiffness, damping=bearing.damping)))
+
+    j_car = inertia.inertia_carrier + carrier_extra_inertia
+    ns, bs, ms = body("sun", gearbox.sun.translational_mass, inertia.inertia_sun, (0, 0), (0, 0), angles[0], speeds[0])
+    nc, bc, mc = body("carrier", gearbox.carrier.mass if gearbox.carrier.mass is not None
+                      else 2.0 * gearbox.carrier.equivalent_mass, j_car, (0, 0), (0, 0), angles[1], speeds[1])
+    hold(ms, supports.sun)
+    hold(mc, supports.carrier)
+    planets = []
+    for i, psi in enumerate(law.planet_angles):
+        ref = (a * math.cos(psi), a * math.sin(psi))
+        planets.append(body(f"planet{i}", inertia.mass_planet, inertia.inertia_planet, ref,
+                            (-wc * ref[1], wc * ref[0]), angles[2 + i], speeds[2 + i]))
+    pin_markers = []
+    for i, psi in enumerate(law.planet_angles):
+        m_car = mbs.AddMarker(MarkerBodyPosition(bodyNumber=bc, localPosition=[a * math.cos(psi), a * math.sin(psi), 0.0]))
+        m_pl = mbs.AddMarker(MarkerBodyPosition(bodyNumber=planets[i][1], localPosition=[0.0, 0.0, 0.0]))
+        pin_markers.append((m_car, m_pl))
+        pin = supports.planet
+        if pin.rigid:
+            support_items.append(mbs.AddObject(ObjectJointRevolute2D(markerNumbers=[m_car, m_pl])))
+        else:
+            support_items.append(mbs.AddObject(ObjectConnectorCartesianSpringDamper(
+                markerNumbers=[m_car, m_pl], stiffness=[pin.stiffness, pin.stiffness, 0.0],
+                damping=[pin.damping, pin.damping, 0.0])))
+    nr = br = None
+    mr: list[int] = []
+    if ring_body:
+        nr, br, mr = body("ring", gearbox.ring.translational_mass, inertia.inertia_ring, (0, 0), (0, 0), 0.0, 0.0)
+        hold(mr, supports.ring)
+        if supports.ring_torsional_stiffness is None:
+            support_items.append(mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[marker_ground, mr[2]])))
+        else:
+            support_items.append(mbs.AddObject(ObjectConnectorCoordinateSpringDamper(
+                markerNumbers=[marker_ground, mr[2]], stiffness=supports.ring_torsional_stiffness,
+                damping=supports.ring_torsional_damping)))
+
+    state = _planar_state_function(law, a, geo.pressure_angle_sp, geo.pressure_angle_rp)
+    k_sp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_sp, law.harmonics, law.smoothing)
+    k_rp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_rp, law.harmonics, law.smoothing)
+    zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)
+    g_sp, g_rp = law.gamma_sp, law.gamma_rp
+    size = 3 * (3 + n) if ring_body else 3 * (2 + n)
+    i_ring = 3 * (2 + n)
+    zero3 = (0.0, 0.0, 0.0)
+
+    def evaluate(q, v, out):
+        sun, sun_t = (q[0], q[1], q[2]), (v[0], v[1], v[2])
+        thc, w_c = q[5], v[5]
+        if ring_body:
+            ring, ring_t = (q[i_ring], q[i_ring + 1], q[i_ring + 2]), (v[i_ring], v[i_ring + 1], v[i_ring + 2])
+        else:
+            ring = ring_t = zero3
+        x_sp, x_rp = zs * (sun[2] - thc), zr * (thc - ring[2])
+        states = []
+        for i in range(n):
+            j = 6 + 3 * i
+            s = state(i, sun, thc, (q[j], q[j + 1], q[j + 2]), ring, sun_t, w_c, (v[j], v[j + 1], v[j + 2]), ring_t,
+                      k_sp(x_sp - g_sp[i]), k_rp(x_rp - g_rp[i]))
+            states.append(s)
+            if out is not None:
+                f_sp, gs, f_rp, gr = s[1], s[2], s[4], s[5]
+                out[0] -= f_sp * gs[0]
+                out[1] -= f_sp * gs[1]
+                out[2] -= f_sp * gs[2]
+                out[5] -= f_sp * gs[3] + f_rp * gr[0]
+                out[j] -= f_sp * gs[4] + f_rp * gr[1]
+                out[j + 1] -= f_sp * gs[5] + f_rp * gr[2]
+                out[j + 2] -= f_sp * gs[6] + f_rp * gr[3]
+                if ring_body:
+                    out[i_ring] -= f_rp * gr[4]
+                    out[i_ring + 1] -= f_rp * gr[5]
+                    out[i_ring + 2] -= f_rp * gr[6]
+        return states
+
+    def force(mbs_, t, item, q, q_t):
+        out = [0.0] * size
+        evaluate(q, q_t, out)
+        return out
+
+    nodes = [ns, nc, *(p[0] for p in planets)] + ([nr] if ring_body else [])
+    connector = mbs.AddObject(ObjectGenericODE2(name=f"{prefix}_meshes", nodeNumbers=nodes,
+                                                massMatrix=np.zeros((size, size)), forceUserFunction=force))
+
+    sensor_angles, sensor_speeds = (), ()
+    if node_sensors:
+        sensor_angles = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates,
+                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
+        sensor_speeds = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates_t,
+                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
+    ltg: list[int] = []
+    cache: dict[str, Any] = {"t": None, "states": None}
+
+    def states_at(mbs_, t):
+        if cache["t"] != t:
+            if not ltg:
+                for nd in nodes:
+                    start = mbs_.GetNodeODE2Index(nd)
+                    ltg.extend((start, start + 1, start + 2))
+            q_all = mbs_.systemData.GetODE2Coordinates()
+            v_all = mbs_.systemData.GetODE2Coordinates_t()
+            cache["t"], cache["states"] = t, evaluate([float(q_all[j]) for j in ltg], [float(v_all[j]) for j in ltg], None)
+        return cache["states"]
+
+    sensors_sp, sensors_rp, sensor_meshes = (), (), None
+    if mesh_sensors == "per_mesh":
+        def per_mesh(i, offset):
+            def sensor(mbs_, t, sensorNumbers, factors, configuration):
+                s = states_at(mbs_, t)[i]
+                return [s[offset], s[offset + 1]]
+            return sensor
+        sensors_sp = tuple(mbs.AddSensor(SensorUserFunction(name=f"{prefix}_mesh_sp{i}", sensorUserFunction=per_mesh(i, 0),
+                                                            storeInternal=True, writeToFile=False)) for i in range(n))
+        sensors_rp = tuple(mbs.AddSensor(SensorUserFunction(name=f"{prefix}_mesh_rp{i}", sensorUserFunction=per_mesh(i, 3),
+                                                            storeInternal=True, writeToFile=False)) for i in range(n))
+    elif mesh_sensors == "grouped":
+        def grouped(mbs_, t, sensorNumbers, factors, configuration):
+            s = states_at(mbs_, t)
+            return [x[0] for x in s] + [x[3] for x in s] + [x[1] for x in s] + [x[4] for x in s]
+        sensor_meshes = mbs.AddSensor(SensorUserFunction(name=f"{prefix}_meshes_sensor", sensorUserFunction=grouped,
+                                                         storeInternal=True, writeToFile=False))
+
+    return PlanetaryStageItems(
+        fidelity="planar", gearbox=gearbox, law=law, connector="grouped",
+        node_sun=ns, node_carrier=nc, node_planets=tuple(p[0] for p in planets), node_ring=nr,
+        body_sun=bs, body_carrier=bc, body_planets=tuple(p[1] for p in planets), body_ring=br,
+        node_ground=node_ground, marker_ground=marker_ground, marker_sun=ms[2], marker_carrier=mc[2],
+        marker_planets=tuple(p[2][2] for p in planets), marker_ring=mr[2] if mr else None,
+        mesh_connectors=(connector,), support_connectors=tuple(support_items),
+        sensor_angles=sensor_angles, sensor_speeds=sensor_speeds, sensors_sp=sensors_sp, sensors_rp=sensors_rp,
+        sensor_meshes=sensor_meshes, inertia_sun=inertia.inertia_sun, inertia_carrier=j_car,
+        inertia_planet=inertia.inertia_planet, inertia_ring=inertia.inertia_ring if ring_body else 0.0,
+        rigid_marker_sun=mbs.AddMarker(MarkerNodeRigid(nodeNumber=ns)),
+        rigid_marker_carrier=mbs.AddMarker(MarkerNodeRigid(nodeNumber=nc)),
+        rigid_marker_planets=tuple(mbs.AddMarker(MarkerNodeRigid(nodeNumber=p[0])) for p in planets),
+        rigid_marker_ring=mbs.AddMarker(MarkerNodeRigid(nodeNumber=nr)) if ring_body else None,
+        extra={"translation_markers": {"sun": ms[:2], "carrier": mc[:2], "ring": mr[:2]},
+               "pin_markers": tuple(pin_markers)})

@@ -1,0 +1,572 @@
+"""A planetary stage added to a user's Exudyn ``mbs`` (SPEC.md section 3).
+
+Exudyn has no gear-mesh item, so the meshes are ObjectGenericODE2 items with a zero mass matrix and a
+Python ``forceUserFunction(mbs, t, itemNumber, q, q_t)`` over the members' nodes. Exudyn adds the returned
+vector to the right-hand side (checked: a constant +1 on a unit inertia accelerates it by +1), so it is the
+generalized force Q_j = −F ∂δ/∂θ_j of the mesh forces. Why this item:
+
+* ObjectConnectorCoordinateSpringDamper couples two coordinates without the base-radius factors, and a
+  mesh couples three (sun, carrier, planet) or two plus the ring;
+* ObjectGenericODE2 carries any law over any nodes, so all 2N meshes of a stage can live in one item
+  (``connector="grouped"``, one Python call per residual evaluation: the fast default) or one item per mesh
+  (``connector="per_mesh"``: the readable reference; both call the same scalar code, see
+  :func:`planet_mesh_state`).
+
+Torsional fidelity: each member is a Node1D + ObjectRotationalMass1D (the cheapest items whose coordinate
+accumulates past 2π; EXUDYN_NOTES.md). The carrier's inertia is J_c + N M_p a², because the planets'
+translation on the carrier is not modelled by bodies of their own in this form.
+
+Planar fidelity: see :mod:`mbs_models.planar`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from . import mesh as _mesh
+from .kinematics import (FIDELITIES, MeshHistory, StageMeshLaw, check_time_step, mesh_deflections,  # noqa: F401
+                         mesh_deflections_and_forces,
+                         planet_speed_absolute, resolve_mesh_law, static_mesh_force, sun_speed_from_carrier)
+from .parameters import GearboxParameters, stage_inertia
+from .validation import ParameterError, require_choice, require_finite, require_non_negative
+
+CONNECTORS = ("grouped", "per_mesh")
+MESH_SENSORS = ("per_mesh", "grouped", "none")
+
+
+@dataclass
+class PlanetaryStageItems:
+    """Everything :func:`add_planetary_stage` added to ``mbs`` (Exudyn indices).
+
+    Coordinate order of the stage (``coordinate_nodes``, and the columns of :meth:`coordinates`):
+    [sun, carrier, planet_0 .. planet_{N−1}, ring (only if the ring turns)], each the absolute rotation angle
+    [rad], positive in the carrier's drive direction, accumulating without wrapping.
+    With ``reference_motion=True`` a node's coordinate is the deviation q from the rigid motion: the absolute
+    angle is q + Ω t and the speed q̇ + Ω, Ω = ``reference_speeds`` (use :meth:`absolute`).
+
+    Where to attach things (torsional fidelity):
+    * drive torque on the carrier: ``mbs.AddLoad(LoadCoordinate(markerNumber=items.marker_carrier, load=T))``
+    * generator on the sun: read ``node_sun`` (angle, speed) and apply T_em with a LoadCoordinate on
+      ``marker_sun`` (or inside the generator's own user function acting on that node)
+    * shaft: :func:`mbs_models.shaft.add_shaft` between ``marker_sun`` and the generator's node
+    * a torsional support or brake: ObjectConnectorCoordinateSpringDamper between a member's marker and
+      ``marker_ground``
+    In the planar fidelity the ``node_*`` are NodeRigidBody2D (x, y, θ), ``marker_*`` are the θ coordinate
+    markers and ``rigid_marker_*`` MarkerNodeRigid markers for joints and bearings.
+    """
+
+    fidelity: str
+    gearbox: GearboxParameters
+    law: StageMeshLaw
+    connector: str
+    node_sun: int
+    node_carrier: int
+    node_planets: tuple[int, ...]
+    node_ring: int | None
+    body_sun: int
+    body_carrier: int
+    body_planets: tuple[int, ...]
+    body_ring: int | None
+    node_ground: int
+    marker_ground: int
+    marker_sun: int
+    marker_carrier: int
+    marker_planets: tuple[int, ...]
+    marker_ring: int | None
+    mesh_connectors: tuple[int, ...]
+    support_connectors: tuple[int, ...] = ()
+    sensor_angles: tuple[int, ...] = ()  # one SensorNode (Coordinates) per coordinate node
+    sensor_speeds: tuple[int, ...] = ()  # one SensorNode (Coordinates_t) per coordinate node
+    sensors_sp: tuple[int, ...] = ()  # per_mesh: per planet, stores [δ_sp − e_sp, F_sp]
+    sensors_rp: tuple[int, ...] = ()  # per_mesh: per planet, stores [δ_rp − e_rp, F_rp]
+    sensor_meshes: int | None = None  # grouped: stores [δ_sp (N), δ_rp (N), F_sp (N), F_rp (N)]
+    inertia_sun: float = 0.0  # kg m², as modelled (extra inertia included)
+    inertia_carrier: float = 0.0  # kg m², as modelled (torsional: J_c + N M_p a² + extra)
+    inertia_planet: float = 0.0
+    inertia_ring: float = 0.0
+    reference_speeds: tuple[float, ...] = ()  # Ω per coordinate [rad/s] when reference_motion=True, else ()
+    rigid_marker_sun: int | None = None
+    rigid_marker_carrier: int | None = None
+    rigid_marker_planets: tuple[int, ...] = ()
+    rigid_marker_ring: int | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def coordinate_nodes(self) -> tuple[int, ...]:
+        ring = () if self.node_ring is None else (self.node_ring,)
+        return (self.node_sun, self.node_carrier, *self.node_planets, *ring)
+
+    def coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order."""
+        if not self.sensor_angles:
+            raise ParameterError("node_sensors", False, "the stage was built without node sensors")
+        angles = [mbs.GetSensorStoredData(s) for s in self.sensor_angles]
+        speeds = [mbs.GetSensorStoredData(s) for s in self.sensor_speeds]
+        col = -1  # planar nodes store (x, y, θ): the rotation is the last column
+        t = angles[0][:, 0]
+        q = np.column_stack([a[:, col] for a in angles])
+        w = np.column_stack([v[:, col] for v in speeds])
+        if self.reference_speeds:
+            ref = np.asarray(self.reference_speeds)[None, :]
+            q, w = q + ref * t[:, None], w + ref
+        return t, q, w
+
+    def absolute(self, t: float, coordinate: float, velocity: float, index: int) -> tuple[float, float]:
+        """Absolute angle [rad] and speed [rad/s] of coordinate ``index`` from its node's values at time t."""
+        if not self.reference_speeds:
+            return coordinate, velocity
+        ref = self.reference_speeds[index]
+        return coordinate + ref * t, velocity + ref
+
+    def mesh_history(self, mbs) -> MeshHistory:
+        """Every mesh's deflection and force over the run, from the node sensors (no mesh sensors needed)."""
+        if self.fidelity == "planar":
+            from .kinematics import planar_mesh_deflections_and_forces
+            if not self.sensor_angles:
+                raise ParameterError("node_sensors", False, "the stage was built without node sensors")
+            q = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_angles])
+            w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_speeds])
+            return planar_mesh_deflections_and_forces(self.law, q, w, mbs.GetSensorStoredData(self.sensor_angles[0])[:, 0])
+        t, q, w = self.coordinates(mbs)
+        return mesh_deflections_and_forces(self.law, q, w, t)
+
+    def kinetic_energy(self, speeds: np.ndarray) -> np.ndarray:
+        """Kinetic energy [J] of the torsional stage from speeds (samples, coordinates)."""
+        w = np.atleast_2d(speeds)
+        n = self.law.number_of_planets
+        e = 0.5 * (self.inertia_sun * w[:, 0] ** 2 + self.inertia_carrier * w[:, 1] ** 2
+                   + self.inertia_planet * np.sum(w[:, 2:2 + n] ** 2, axis=1))
+        if self.node_ring is not None:
+            e += 0.5 * self.inertia_ring * w[:, 2 + n] ** 2
+        return e
+
+
+def planet_mesh_functions(law: StageMeshLaw, reference_speeds: tuple[float, float, float, float] = (0.0,) * 4
+                          ) -> tuple[Callable[[float], float], Callable[[float], float], Callable[..., tuple[float, ...]]]:
+    """The scalar mesh law of one planet, as used inside the solver (SPEC.md section 3).
+
+    Returns (k_sp(x), k_rp(x), state) where k_*(x) is the stiffness [N/m] at x = φ − γ [cycles] and
+    ``state(i, θ_s, θ_c, θ_i, θ_r, ω_s, ω_c, ω_i, ω_r, k_sp, k_rp, r_s, r_c, r_p, r_r)`` returns
+    (δ_sp − e_sp, F_sp, δ_rp − e_rp, F_rp) [m, N] of planet i, with F = k δ + d δ̇ (TE rate in δ̇) and the
+    contact law. Floats only: it runs ~1e6 times per run.
+
+    With a reference motion (see ``reference_motion`` of :func:`add_planetary_stage`) θ, ω are the deviations
+    from the rigid motion Ω t, r_* = Ω_* t its angles and ``reference_speeds`` = (Ω_s, Ω_c, Ω_p, Ω_r) its
+    speeds: the deflection is computed from the deviations (the rigid motion has none), the TE (17) from the
+    absolute angles θ + r. Without, r = Ω = 0.
+    """
+    k_sp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_sp, law.harmonics,
+                                           law.smoothing)
+    k_rp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_rp, law.harmonics,
+                                           law.smoothing)
+    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
+    c_sp, c_rp = law.damping_sp, law.damping_rp
+    psi = law.planet_angles
+    amps, phases, form = law.te_amplitudes, law.te_phases, law.te_form
+    with_te = any(a != 0.0 for a in amps)
+    contact_loss = law.contact_law == "contact_loss"
+    te, cos, sin = _mesh.transmission_errors, math.cos, math.sin
+    deflections = mesh_deflections
+    ref_s, ref_c, ref_p, ref_r = (float(x) for x in reference_speeds)
+
+    def state(i: int, ths: float, thc: float, thp: float, thr: float, ws: float, wc: float, wp: float,
+              wr: float, ksp: float, krp: float, rs: float = 0.0, rc: float = 0.0, rp: float = 0.0,
+              rr: float = 0.0, te_values: tuple | None = None) -> tuple[float, float, float, float]:
+        d_sp, d_rp = deflections(rbs, rbp, rbr, ths, thc, thp, thr)
+        v_sp, v_rp = deflections(rbs, rbp, rbr, ws, wc, wp, wr)
+        if with_te:
+            if te_values is None:
+                te_values = te(form, amps, phases, ths + rs, thc + rc, thp + rp, psi[i], thr + rr,
+                               ws + ref_s, wc + ref_c, wp + ref_p, wr + ref_r, cos, sin)
+            e_sp, e_rp, ed_sp, ed_rp = te_values
+            d_sp -= e_sp
+            d_rp -= e_rp
+            v_sp -= ed_sp
+            v_rp -= ed_rp
+        f_sp = ksp * d_sp + c_sp * v_sp
+        f_rp = krp * d_rp + c_rp * v_rp
+        if contact_loss:  # no force while apart; separating teeth cannot pull (mesh.mesh_force)
+            if d_sp < 0.0 or f_sp < 0.0:
+                f_sp = 0.0
+            if d_rp < 0.0 or f_rp < 0.0:
+                f_rp = 0.0
+        return d_sp, f_sp, d_rp, f_rp
+
+    return k_sp, k_rp, state
+
+
+def all_transmission_errors(law: StageMeshLaw):
+    """Float-only TE (17) of all planets at once, for the grouped connector; same values as
+    :func:`mbs_models.mesh.transmission_errors` (tested), fewer trig calls: in the 'paper' form the sun and
+    ring terms are common to all planets, in the 'kinematic' form they follow from one cos/sin pair and the
+    planets' cos ψ, sin ψ by angle addition. Returns None when all amplitudes are zero.
+
+    te(θ_s, θ_c, θ_planets, θ_r, ω_s, ω_c, ω_planets, ω_r) → [(e_sp, e_rp, ė_sp, ė_rp) per planet], absolute
+    angles [rad] and speeds [rad/s].
+    """
+    e_s, e_p, e_r = law.te_amplitudes
+    if e_s == 0.0 and e_p == 0.0 and e_r == 0.0:
+        return None
+    f_s, f_p, f_r = law.te_phases
+    cos, sin = math.cos, math.sin
+    cpsi = tuple(math.cos(p) for p in law.planet_angles)
+    spsi = tuple(math.sin(p) for p in law.planet_angles)
+    kinematic = law.te_form == "kinematic"
+    planets = range(law.number_of_planets)
+
+    def te(ths, thc, thps, thr, ws, wc, wps, wr):
+        if kinematic:
+            a_s, a_r, w_s, w_r = ths - thc - f_s, thr - thc - f_r, ws - wc, wr - wc
+            cs, ss, cr, sr = cos(a_s), sin(a_s), cos(a_r), sin(a_r)
+            out = []
+            for i in planets:
+                a_p = thps[i] - thc - f_p
+                planet, planet_rate = e_p * cos(a_p), -e_p * sin(a_p) * (wps[i] - wc)
+                c_i, s_i = cpsi[i], spsi[i]  # cos/sin(a − ψ_i) = c cψ + s sψ, s cψ − c sψ
+                sun_c, sun_s = cs * c_i + ss * s_i, ss * c_i - cs * s_i
+                ring_c, ring_s = cr * c_i + sr * s_i, sr * c_i - cr * s_i
+                out.append((planet + e_s * sun_c, planet + e_r * ring_c,
+                            planet_rate - e_s * sun_s * w_s, planet_rate - e_r * ring_s * w_r))
+            return out
+        a_s, a_r = ths - f_s, thr - f_r
+        sun, sun_rate = e_s * cos(a_s), -e_s * sin(a_s) * ws
+        ring, ring_rate = e_r * cos(a_r), -e_r * sin(a_r) * wr
+        out = []
+        for i in planets:
+            a_p = thps[i] - f_p
+            planet, planet_rate = e_p * cos(a_p), -e_p * sin(a_p) * wps[i]
+            out.append((planet + sun, planet + ring, planet_rate + sun_rate, planet_rate + ring_rate))
+        return out
+    return te
+
+
+def _grouped_force_function(law: StageMeshLaw, ring_turns: bool, reference_speeds=(0.0,) * 4):
+    """One user function for all 2N meshes: generalized forces on [sun, carrier, planets, (ring)]."""
+    k_sp, k_rp, state = planet_mesh_functions(law, reference_speeds)
+    ref_s, ref_c, ref_p, ref_r = reference_speeds
+    ref_sc, ref_cr = ref_s - ref_c, ref_c - ref_r
+    n = law.number_of_planets
+    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
+    arm_sp, arm_rp = rbs + rbp, rbr - rbp  # ∂δ/∂θ_c of each mesh
+    zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)
+    g_sp, g_rp = law.gamma_sp, law.gamma_rp
+    shared = law.in_phase  # in-phase meshes share one stiffness evaluation per kind
+    g_sp0, g_rp0 = g_sp[0], g_rp[0]
+    i_ring = 2 + n
+    size = 3 + n if ring_turns else 2 + n
+    planets = tuple(range(n))
+    te_all = all_transmission_errors(law)
+
+    def force(mbs, t, item, q, q_t):
+        ths, thc = q[0], q[1]
+        ws, wc = q_t[0], q_t[1]
+        if ring_turns:
+            thr, wr = q[i_ring], q_t[i_ring]
+        else:
+            thr = wr = 0.0
+        x_sp = zs * (ths - thc + ref_sc * t)
+        x_rp = zr * (thc - thr + ref_cr * t)
+        if shared:
+            ksp = k_sp(x_sp - g_sp0)
+            krp = k_rp(x_rp - g_rp0)
+        rs, rc, rp, rr = ref_s * t, ref_c * t, ref_p * t, ref_r * t
+        if te_all is not None:
+            tes = te_all(ths + rs, thc + rc, [q[2 + i] + rp for i in planets], thr + rr, ws + ref_s, wc + ref_c,
+                         [q_t[2 + i] + ref_p for i in planets], wr + ref_r)
+        else:
+            tes = (None,) * n
+        out = [0.0] * size
+        t_sun = t_car = t_ring = 0.0
+        for i in planets:
+            if not shared:
+                ksp = k_sp(x_sp - g_sp[i])
+                krp = k_rp(x_rp - g_rp[i])
+            d_sp, f_sp, d_rp, f_rp = state(i, ths, thc, q[2 + i], thr, ws, wc, q_t[2 + i], wr, ksp, krp,
+                                           rs, rc, rp, rr, tes[i])
+            # Q_j = −F ∂δ/∂θ_j: the force acts on each member through its base radius (SPEC.md 3)
+            t_sun += f_sp
+            t_car -= f_sp * arm_sp + f_rp * arm_rp
+            t_ring += f_rp
+            out[2 + i] = (f_sp - f_rp) * rbp
+        out[0] = t_sun * rbs
+        out[1] = t_car
+        if ring_turns:
+            out[i_ring] = t_ring * rbr
+        return out
+
+    return force
+
+
+def _per_mesh_force_function(law: StageMeshLaw, i: int, kind: str, ring_turns: bool, reference_speeds=(0.0,) * 4):
+    """User function of one mesh. Nodes: sp → [sun, carrier, planet_i]; rp → [carrier, planet_i, (ring)]."""
+    k_sp, k_rp, state = planet_mesh_functions(law, reference_speeds)
+    ref_s, ref_c, ref_p, ref_r = reference_speeds
+    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
+    zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)
+    g_sp, g_rp = law.gamma_sp[i], law.gamma_rp[i]
+    if kind == "sp":
+        def force_sp(mbs, t, item, q, q_t):
+            ths, thc, thp = q
+            # the ring does not enter the sun-planet mesh; its TE term is discarded (ring angle irrelevant)
+            d_sp, f_sp, _, _ = state(i, ths, thc, thp, 0.0, q_t[0], q_t[1], q_t[2], 0.0,
+                                     k_sp(zs * (ths - thc + (ref_s - ref_c) * t) - g_sp), 0.0,
+                                     ref_s * t, ref_c * t, ref_p * t, 0.0)
+            return [f_sp * rbs, -f_sp * (rbs + rbp), f_sp * rbp]
+        return force_sp
+
+    def force_rp(mbs, t, item, q, q_t):
+        thc, thp = q[0], q[1]
+        thr, wr = (q[2], q_t[2]) if ring_turns else (0.0, 0.0)
+        # the sun angle does not enter the ring-planet mesh; pass the carrier's so the unused sp part is finite
+        _, _, d_rp, f_rp = state(i, thc, thc, thp, thr, q_t[0], q_t[0], q_t[1], wr, 0.0,
+                                 k_rp(zr * (thc - thr + (ref_c - ref_r) * t) - g_rp),
+                                 ref_c * t, ref_c * t, ref_p * t, ref_r * t)
+        out = [-f_rp * (rbr - rbp), -f_rp * rbp]
+        if ring_turns:
+            out.append(f_rp * rbr)
+        return out
+    return force_rp
+
+
+def _mesh_sensor_functions(law: StageMeshLaw, ltg: Callable[[], list[int]], ring_turns: bool,
+                           reference_speeds=(0.0,) * 4):
+    """Sensor user functions: the mesh state recomputed from the converged coordinates (never from the
+    solver's last residual call, which may be a perturbed Jacobian evaluation). Results are cached per
+    time so that 2N per-mesh sensors cost one evaluation."""
+    k_sp, k_rp, state = planet_mesh_functions(law, reference_speeds)
+    ref_s, ref_c, ref_p, ref_r = reference_speeds
+    n = law.number_of_planets
+    zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)
+    cache: dict[str, Any] = {"t": None, "values": None}
+
+    def evaluate(mbs, t):
+        if cache["t"] == t:
+            return cache["values"]
+        index = ltg()
+        q_all = mbs.systemData.GetODE2Coordinates()
+        v_all = mbs.systemData.GetODE2Coordinates_t()
+        q = [float(q_all[j]) for j in index]
+        v = [float(v_all[j]) for j in index]
+        thr, wr = (q[2 + n], v[2 + n]) if ring_turns else (0.0, 0.0)
+        x_sp = zs * (q[0] - q[1] + (ref_s - ref_c) * t)
+        x_rp = zr * (q[1] - thr + (ref_c - ref_r) * t)
+        values = []
+        for i in range(n):
+            values.append(state(i, q[0], q[1], q[2 + i], thr, v[0], v[1], v[2 + i], wr,
+                                k_sp(x_sp - law.gamma_sp[i]), k_rp(x_rp - law.gamma_rp[i]),
+                                ref_s * t, ref_c * t, ref_p * t, ref_r * t))
+        cache["t"], cache["values"] = t, values
+        return values
+
+    def per_mesh(i: int, kind: str):
+        offset = 0 if kind == "sp" else 2
+
+        def sensor(mbs, t, sensorNumbers, factors, configuration):
+            s = evaluate(mbs, t)[i]
+            return [s[offset], s[offset + 1]]
+        return sensor
+
+    def grouped(mbs, t, sensorNumbers, factors, configuration):
+        s = evaluate(mbs, t)
+        return ([x[0] for x in s] + [x[2] for x in s] + [x[1] for x in s] + [x[3] for x in s])
+
+    return per_mesh, grouped
+
+
+def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsional",
+                        sun_extra_inertia: float = 0.0, carrier_extra_inertia: float = 0.0,
+                        initial_carrier_speed: float = 0.0, preload_carrier_torque: float = 0.0,
+                        waveform: str | None = None, phasing: str | None = None, contact_law: str | None = None,
+                        te_form: str | None = None, transmission_error: bool = True, damping: bool = True,
+                        connector: str = "grouped", mesh_sensors: str = "per_mesh",
+                        node_sensors: bool = True, name: str = "stage",
+                        reference_motion: bool = False) -> PlanetaryStageItems:
+    """Add a planetary stage (ring, sun, carrier, N planets) to ``mbs``; SPEC.md section 3.
+
+    gearbox : the stage's parameters (supports: ring fixed or on a torsional spring; bearings: planar only)
+    fidelity : 'torsional' (rotations only, rigid bearings: the paper's model) or 'planar' (rotation and
+        in-plane translation, bearings as spring-dampers; :mod:`mbs_models.planar`)
+    sun_extra_inertia, carrier_extra_inertia : inertia lumped into sun (generator rotor) / carrier [kg·m²]
+    initial_carrier_speed : ω_c at t = 0 [rad/s]; the others follow at zero deflection
+    preload_carrier_torque : T_c [N·m] whose static mesh deflections (mean stiffness, equal sharing,
+        T_c/(N(rb_s + rb_r)) per mesh) are set as initial angles, to shorten the start transient
+    waveform, phasing, contact_law, te_form : override the gearbox.mesh / transmission_error settings
+    transmission_error, damping : False switches the TE (17) / mesh damping (18)-(19) off
+    connector : 'grouped' (one ObjectGenericODE2 for all meshes; fastest) or 'per_mesh' (one per mesh)
+    mesh_sensors : 'per_mesh' (2N SensorUserFunction, each [δ − e, F]), 'grouped' (one, 4N values) or 'none'
+        (fastest; compute them afterwards with ``items.mesh_history(mbs)``)
+    node_sensors : add SensorNode angle and speed sensors for every member (cheap, C++)
+    name : prefix of the items' names (give each stage of a multi-stage model its own)
+    reference_motion : torsional only. True: the nodes hold the deviation from the rigid motion at
+        ``initial_carrier_speed`` (absolute angle = q + Ω t), so the mesh deflections never subtract large
+        absolute angles and Newton's residual has no rounding floor that grows with the run's length (see
+        :func:`default_simulation_settings`). False (default): nodes hold absolute angles.
+
+    Returns a :class:`PlanetaryStageItems`. Call ``mbs.Assemble()`` after adding the rest of the model.
+    """
+    require_choice("fidelity", fidelity, FIDELITIES)
+    require_choice("connector", connector, CONNECTORS)
+    require_choice("mesh_sensors", mesh_sensors, MESH_SENSORS)
+    require_non_negative("sun_extra_inertia", sun_extra_inertia)
+    require_non_negative("carrier_extra_inertia", carrier_extra_inertia)
+    require_finite("initial_carrier_speed", initial_carrier_speed)
+    require_finite("preload_carrier_torque", preload_carrier_torque)
+    law = resolve_mesh_law(gearbox, sun_extra_inertia, waveform=waveform, phasing=phasing,
+                           contact_law=contact_law, te_form=te_form, transmission_error=transmission_error,
+                           damping=damping)
+    if fidelity == "planar":
+        if reference_motion:
+            raise ParameterError("reference_motion", True, "is available for fidelity = 'torsional' only")
+        if connector != "grouped":
+            raise ParameterError("connector", connector, "the planar fidelity has only the 'grouped' connector")
+        from .planar import add_planar_stage
+        return add_planar_stage(mbs, gearbox, law, sun_extra_inertia=sun_extra_inertia,
+                                carrier_extra_inertia=carrier_extra_inertia,
+                                initial_carrier_speed=initial_carrier_speed,
+                                preload_carrier_torque=preload_carrier_torque, mesh_sensors=mesh_sensors,
+                                node_sensors=node_sensors, prefix=name)
+    return _add_torsional_stage(mbs, gearbox, law, sun_extra_inertia, carrier_extra_inertia, initial_carrier_speed,
+                                preload_carrier_torque, connector, mesh_sensors, node_sensors, name,
+                                reference_motion)
+
+
+def initial_state(gearbox: GearboxParameters, law: StageMeshLaw, carrier_speed: float, carrier_torque: float
+                  ) -> tuple[list[float], list[float]]:
+    """Initial angles and speeds [sun, carrier, planets] [rad, rad/s]: rigid motion at ``carrier_speed`` plus
+    the static deflections of ``carrier_torque`` with the mean stiffness (SPEC.md section 3)."""
+    n = law.number_of_planets
+    force = static_mesh_force(gearbox, carrier_torque)
+    d_sp, d_rp = force / law.mean_stiffness_sp, force / law.mean_stiffness_rp
+    th_p = d_rp / law.rb_planet  # carrier at 0
+    th_s = -(d_sp + law.rb_planet * th_p) / law.rb_sun
+    speeds = [sun_speed_from_carrier(gearbox, carrier_speed), carrier_speed] + \
+        [planet_speed_absolute(gearbox, carrier_speed)] * n
+    return [th_s, 0.0] + [th_p] * n, speeds
+
+
+def _add_torsional_stage(mbs, gearbox, law, sun_extra_inertia, carrier_extra_inertia, initial_carrier_speed,
+                         preload_carrier_torque, connector, mesh_sensors, node_sensors, prefix,
+                         reference_motion=False) -> PlanetaryStageItems:
+    import exudyn as exu
+    from exudyn.itemInterface import (MarkerNodeCoordinate, Node1D, NodePointGround, ObjectConnectorCoordinateSpringDamper,
+                                      ObjectGenericODE2, ObjectRotationalMass1D, SensorNode, SensorUserFunction)
+    n = law.number_of_planets
+    inertia = stage_inertia(gearbox, sun_extra_inertia)
+    supports = gearbox.supports
+    ring_turns = supports.ring_torsional_stiffness is not None
+    j_sun = inertia.inertia_sun
+    j_car = inertia.inertia_carrier + n * inertia.mass_planet * gearbox.centre_distance ** 2 + carrier_extra_inertia
+    j_p = inertia.inertia_planet
+    angles, speeds = initial_state(gearbox, law, initial_carrier_speed, preload_carrier_torque)
+    if ring_turns:
+        angles.append(0.0)
+        speeds.append(0.0)
+    ref4 = (0.0,) * 4
+    reference_speeds: tuple[float, ...] = ()
+    if reference_motion:
+        ref4 = (speeds[0], speeds[1], speeds[2], 0.0)
+        reference_speeds = tuple(speeds)
+        speeds = [0.0] * len(speeds)
+
+    def member(j: float, angle: float, speed: float, name: str) -> tuple[int, int, int]:
+        name = f"{prefix}_{name}"
+        node = mbs.AddNode(Node1D(name=name, referenceCoordinates=[0.0], initialCoordinates=[angle],
+                                  initialVelocities=[speed]))
+        body = mbs.AddObject(ObjectRotationalMass1D(name=name + "_body", inertia=j, nodeNumber=node))
+        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
+        return node, body, marker
+
+    node_ground = mbs.AddNode(NodePointGround())
+    marker_ground = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node_ground, coordinate=0))
+    ns, bs, ms = member(j_sun, angles[0], speeds[0], "sun")
+    nc, bc, mc = member(j_car, angles[1], speeds[1], "carrier")
+    planets = [member(j_p, angles[2 + i], speeds[2 + i], f"planet{i}") for i in range(n)]
+    node_p = tuple(p[0] for p in planets)
+    supports_added = []
+    nr = br = mr = None
+    if ring_turns:
+        nr, br, mr = member(inertia.inertia_ring, 0.0, 0.0, "ring")
+        supports_added.append(mbs.AddObject(ObjectConnectorCoordinateSpringDamper(
+            markerNumbers=[marker_ground, mr], stiffness=supports.ring_torsional_stiffness,
+            damping=supports.ring_torsional_damping)))
+
+    if connector == "grouped":
+        nodes = [ns, nc, *node_p] + ([nr] if ring_turns else [])
+        size = len(nodes)
+        connectors = (mbs.AddObject(ObjectGenericODE2(
+            name=f"{prefix}_meshes", nodeNumbers=nodes, massMatrix=np.zeros((size, size)),
+            forceUserFunction=_grouped_force_function(law, ring_turns, ref4))),)
+    else:
+        items = []
+        for i in range(n):
+            items.append(mbs.AddObject(ObjectGenericODE2(
+                name=f"{prefix}_mesh_sp{i}", nodeNumbers=[ns, nc, node_p[i]], massMatrix=np.zeros((3, 3)),
+                forceUserFunction=_per_mesh_force_function(law, i, "sp", ring_turns, ref4))))
+        for i in range(n):
+            nodes = [nc, node_p[i]] + ([nr] if ring_turns else [])
+            items.append(mbs.AddObject(ObjectGenericODE2(
+                name=f"{prefix}_mesh_rp{i}", nodeNumbers=nodes, massMatrix=np.zeros((len(nodes), len(nodes))),
+                forceUserFunction=_per_mesh_force_function(law, i, "rp", ring_turns, ref4))))
+        connectors = tuple(items)
+
+    coordinate_nodes = [ns, nc, *node_p] + ([nr] if ring_turns else [])
+    sensor_angles, sensor_speeds = (), ()
+    if node_sensors:
+        sensor_angles = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates,
+                                                       storeInternal=True, writeToFile=False))
+                              for nd in coordinate_nodes)
+        sensor_speeds = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates_t,
+                                                       storeInternal=True, writeToFile=False))
+                              for nd in coordinate_nodes)
+    ltg_cache: list[int] = []
+
+    def ltg() -> list[int]:
+        if not ltg_cache:  # global ODE2 indices exist only after Assemble
+            ltg_cache.extend(mbs.GetNodeODE2Index(nd) for nd in coordinate_nodes)
+        return ltg_cache
+
+    sensors_sp, sensors_rp, sensor_meshes = (), (), None
+    if mesh_sensors != "none":
+        per_mesh, grouped = _mesh_sensor_functions(law, ltg, ring_turns, ref4)
+        if mesh_sensors == "per_mesh":
+            sensors_sp = tuple(mbs.AddSensor(SensorUserFunction(name=f"{prefix}_mesh_sp{i}", sensorUserFunction=per_mesh(i, "sp"),
+                                                                storeInternal=True, writeToFile=False)) for i in range(n))
+            sensors_rp = tuple(mbs.AddSensor(SensorUserFunction(name=f"{prefix}_mesh_rp{i}", sensorUserFunction=per_mesh(i, "rp"),
+                                                                storeInternal=True, writeToFile=False)) for i in range(n))
+        else:
+            sensor_meshes = mbs.AddSensor(SensorUserFunction(name=f"{prefix}_meshes_sensor", sensorUserFunction=grouped,
+                                                             storeInternal=True, writeToFile=False))
+
+    return PlanetaryStageItems(
+        fidelity="torsional", gearbox=gearbox, law=law, connector=connector,
+        node_sun=ns, node_carrier=nc, node_planets=node_p, node_ring=nr,
+        body_sun=bs, body_carrier=bc, body_planets=tuple(p[1] for p in planets), body_ring=br,
+        node_ground=node_ground, marker_ground=marker_ground, marker_sun=ms, marker_carrier=mc,
+        marker_planets=tuple(p[2] for p in planets), marker_ring=mr, mesh_connectors=connectors,
+        support_connectors=tuple(supports_added), sensor_angles=sensor_angles, sensor_speeds=sensor_speeds,
+        sensors_sp=sensors_sp, sensors_rp=sensors_rp, sensor_meshes=sensor_meshes,
+        inertia_sun=j_sun, inertia_carrier=j_car, inertia_planet=j_p,
+        inertia_ring=inertia.inertia_ring if ring_turns else 0.0, reference_speeds=reference_speeds)
+
+
+def default_simulation_settings(step: float, end_time: float, absolute_tolerance: float = 1e-4,
+                                spectral_radius: float = 0.6):
+    """Exudyn settings for a stage run: GeneralizedAlpha, fixed step [s], no files, no output.
+
+    absolute_tolerance : Newton's absolute residual tolerance. The default 1e-10 sits below the rounding
+        floor of mesh forces computed from absolute angles of ~1e3 rad (EXUDYN_NOTES.md), which makes the
+        solver cut steps silently; see the report of issue 4 for the measurement behind 1e-4.
+    """
+    import exudyn as exu
+    ss = exu.SimulationSettings()
+    ss.solution.file.write = False
+    ss.timeIntegration.numberOfSteps = max(1, int(round(end_time / step)))
+    ss.timeIntegration.endTime = end_time
+    ss.timeIntegration.verboseMode = 0
+    ss.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
+    ss.timeIntegration.newton.absoluteTolerance = absolute_tolerance
+    ss.solution.sensors.writePeriod = step  # sensors store every step (uniform samples at a fixed step)
+    return ss

@@ -1,0 +1,94 @@
+"""Stage kinematics without Exudyn: speed relations, deflections, post-processing, time-step limit."""
+import math
+
+import numpy as np
+import pytest
+
+from coupling.presets import get_preset
+from mbs_models import kinematics as kin
+from mbs_models.parameters import Bearing, GearboxParameters
+from mbs_models.validation import ParameterError
+
+
+@pytest.fixture(scope="module")
+def gearbox() -> GearboxParameters:
+    return get_preset("daneshi_far_2012").gearbox
+
+
+def test_rigid_motion_has_zero_deflection(gearbox):
+    wc = 53.6
+    ws = kin.sun_speed_from_carrier(gearbox, wc)
+    wp = kin.planet_speed_absolute(gearbox, wc)
+    assert ws / wc == pytest.approx(1 + 48.90 / 23.75, rel=1e-12)
+    assert wp - wc == pytest.approx(kin.planet_speed_relative(gearbox, wc))
+    t = np.linspace(0, 10, 11)[:, None]
+    d_sp, d_rp = kin.mesh_deflections(gearbox.sun.base_radius, gearbox.planet.base_radius,
+                                      gearbox.ring.base_radius, ws * t, wc * t, wp * t + np.zeros((1, 3)))
+    assert np.max(np.abs(d_sp)) < 1e-12 and np.max(np.abs(d_rp)) < 1e-12
+
+
+def test_deflection_signs_under_drive(gearbox):
+    # carrier ahead of sun and planets: both meshes pressed
+    d_sp, d_rp = kin.mesh_deflections(0.02, 0.01, 0.04, 0.0, 1e-6, 0.0)
+    assert d_sp == pytest.approx(0.03e-6) and d_rp == pytest.approx(0.03e-6)
+
+
+def test_mesh_phases_same_rate_at_zero_deflection(gearbox):
+    wc = 10.0
+    ws = kin.sun_speed_from_carrier(gearbox, wc)
+    p_sp, p_rp = kin.mesh_phase_cycles(34, 70, ws, wc)
+    # equal up to Table II's base-radius/teeth mismatch (5th digit)
+    assert p_sp == pytest.approx(p_rp, rel=1e-4)
+    assert kin.mesh_frequency(gearbox, wc) == pytest.approx(70 * wc / (2 * math.pi))
+
+
+def test_post_processing_static_forces(gearbox):
+    law = kin.resolve_mesh_law(gearbox, 0.43, waveform="constant", transmission_error=False)
+    f_static = 365.0
+    d_sp = f_static / law.mean_stiffness_sp
+    d_rp = f_static / law.mean_stiffness_rp
+    # carrier at 0, planets and sun displaced so that each mesh carries f_static
+    th_p = d_rp / law.rb_planet
+    th_s = -(d_sp + law.rb_planet * th_p) / law.rb_sun
+    angles = np.array([[th_s, 0.0, th_p, th_p, th_p]])
+    hist = kin.mesh_deflections_and_forces(law, angles, np.zeros_like(angles))
+    np.testing.assert_allclose(hist.force_sp, f_static, rtol=1e-9)
+    np.testing.assert_allclose(hist.force_rp, f_static, rtol=1e-9)
+    assert hist.min_force == pytest.approx(f_static)
+    with pytest.raises(ParameterError, match="columns"):
+        kin.mesh_deflections_and_forces(law, angles[:, :3], np.zeros((1, 3)))
+
+
+def test_static_mesh_force_load_sharing(gearbox):
+    assert kin.static_mesh_force(gearbox, 79.5) == pytest.approx(79.5 / (3 * (0.02375 + 0.0489)))
+    assert kin.static_mesh_force(gearbox, 79.5) == pytest.approx(365.0, rel=0.01)  # SPEC.md section 2
+
+
+def test_time_step_limit(gearbox):
+    wc = 2 * math.pi * 512 / 60
+    limit = kin.check_time_step(gearbox, 2.5e-5, wc)
+    assert limit == pytest.approx(1 / (6 * 10 * 70 * wc / (2 * math.pi)))
+    with pytest.raises(ParameterError) as err:
+        kin.check_time_step(gearbox, 1e-4, wc)
+    assert err.value.path == "time_step" and "2.79" in err.value.rule
+    # fewer harmonics allow a coarser step
+    assert kin.check_time_step(gearbox, 1e-4, wc, harmonics=2) > 1e-4
+
+
+def test_unknown_names_listed(gearbox):
+    with pytest.raises(ParameterError, match="'in_phase', 'geometric'"):
+        kin.resolve_mesh_law(gearbox, phasing="staggered")
+    with pytest.raises(ParameterError, match="'rectangular', 'fourier', 'smoothed', 'constant'"):
+        kin.resolve_mesh_law(gearbox, waveform="sine")
+
+
+def test_negative_bearing_stiffness_refused():
+    with pytest.raises(ParameterError, match="stiffness"):
+        Bearing(stiffness=-1e8)
+
+
+def test_base_pitch_mismatch_refused(gearbox):
+    import dataclasses
+    bad = dataclasses.replace(gearbox.planet, base_radius=13.5e-3, tip_radius=16.0e-3)
+    with pytest.raises(ParameterError, match="base pitch"):
+        dataclasses.replace(gearbox, planet=bad)
