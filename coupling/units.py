@@ -46,15 +46,25 @@ def _normalise(unit: str) -> str:
     return unit.replace(" ", "").replace("*", "").replace("·", "").replace("⋅", "")
 
 
+# a class's UNITS may spell a dimension "N*m/rad" or "N m/rad": both name the same table
+_DIMENSIONS = {_normalise(name): name for name in _UNITS}
+
+
+def _dimension(name: str) -> str:
+    try:
+        return _DIMENSIONS[_normalise(name)]
+    except KeyError:
+        raise KeyError(f"no unit table for dimension {name!r}") from None
+
+
 def dimension_units(dimension: str) -> list[str]:
     """The spellings accepted for a dimension (for error messages)."""
-    return list(_UNITS[dimension])
+    return list(_UNITS[_dimension(dimension)])
 
 
 def parse_quantity(text: str, dimension: str) -> float:
     """``"23.75 mm"`` → 0.02375 for dimension ``"m"``. Raises ValueError with the reason."""
-    if dimension not in _UNITS:
-        raise KeyError(f"no unit table for dimension {dimension!r}")
+    dimension = _dimension(dimension)
     match = _NUMBER_AND_UNIT.match(text)
     if not match:
         raise ValueError(f"expected 'NUMBER UNIT' with a unit of {_DIMENSION_NAMES[dimension]} "

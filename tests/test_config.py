@@ -146,3 +146,21 @@ def test_describe_bad_config_is_a_clear_error(tmp_path, capsys):
     assert main(["describe", "--config", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "generator.pole_pairs = 0" in err and ">= 1" in err and "Traceback" not in err
+
+
+def test_supports_and_shaft_round_trip(tmp_path):
+    for name in ("planar_bearings.toml", "shaft_to_generator.toml"):
+        params = load_config(EXAMPLES / name)
+        save_config(params, tmp_path / name)
+        assert load_config(tmp_path / name) == params
+    planar = load_config(EXAMPLES / "planar_bearings.toml")
+    assert planar.gearbox.supports.sun.stiffness == pytest.approx(1e8)
+    assert planar.gearbox.supports.ring_torsional_stiffness == pytest.approx(1e6)
+    assert load_config(EXAMPLES / "shaft_to_generator.toml").gearbox.output_shaft.torsional_stiffness == 2e4
+
+
+def test_negative_bearing_stiffness_refused_with_path():
+    text = (EXAMPLES / "planar_bearings.toml").read_text().replace('stiffness = "1e8 N/m"', 'stiffness = "-1e8 N/m"', 1)
+    with pytest.raises(ConfigError) as e:
+        loads_config(text)
+    assert e.value.path == "gearbox.supports.sun.stiffness" and "> 0" in e.value.rule
