@@ -18,6 +18,7 @@ import exudyn.itemInterface as eii
 
 from electrical.steady_state import SteadyState, initial_fluxes, speed_for_torque
 from mbs_models.kinematics import carrier_speed_from_sun
+from mbs_models.shaft import ShaftItems, add_shaft
 from mbs_models.stage import PlanetaryStageItems, add_planetary_stage
 from mbs_models.validation import ParameterError
 
@@ -72,6 +73,10 @@ class DrivetrainItems:
     friction_connector: int | None
     start: SteadyState
     carrier_torque: float
+    rotor_node: int  # the generator rotor: the sun's node, or its own behind a shaft
+    rotor_reference_speed: float  # Ω of the rotor coordinate's reference motion (0: absolute angle)
+    shaft: ShaftItems | None = None
+    rotor_sensors: tuple[int, int] | None = None  # angle and speed of a separate rotor
 
 
 def mesh_waveform(params: DrivetrainParameters, protocol: RunProtocol) -> str:
@@ -93,22 +98,60 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
     except ParameterError as error:
         raise ParameterError("load", protocol.load, f"the generator cannot carry this load: {error.rule}") from None
     carrier_speed = carrier_speed_from_sun(gb, start.speed)
-    stage = add_planetary_stage(mbs, gb, fidelity=fidelity, sun_extra_inertia=gen.rotor_inertia,
+    shaft = gb.output_shaft
+    reference_motion = protocol.reference_motion and fidelity == "torsional"
+    stage = add_planetary_stage(mbs, gb, fidelity=fidelity,
+                                sun_extra_inertia=0.0 if shaft is not None else gen.rotor_inertia,
                                 initial_carrier_speed=carrier_speed, preload_carrier_torque=carrier_torque,
-                                waveform=mesh_waveform(params, protocol), mesh_sensors="none", node_sensors=True)
-    sun_angle = float(mbs.GetNodeParameter(stage.node_sun, "initialCoordinates")[0])
-    fluxes = initial_fluxes(gen, grid, start, rotor_angle=sun_angle)
-    generator = add_generator(mbs, gen, grid, stage.node_sun, 0, initial_fluxes=fluxes, time_step=protocol.step,
-                              sensors=False)
+                                waveform=mesh_waveform(params, protocol), mesh_sensors="none", node_sensors=True,
+                                reference_motion=reference_motion)
+    sun_reference_speed = stage.reference_speeds[0] if stage.reference_speeds else 0.0
+    rotor_node, rotor_marker, shaft_items = stage.node_sun, stage.marker_sun, None
+    if shaft is not None:
+        rotor_node, rotor_marker, shaft_items = _add_generator_rotor(mbs, stage, gen.rotor_inertia, shaft,
+                                                                     shaft_torque, start.speed, reference_motion)
+    rotor_angle = float(mbs.GetNodeParameter(rotor_node, "initialCoordinates")[0])
+    fluxes = initial_fluxes(gen, grid, start, rotor_angle=rotor_angle)
+    generator = add_generator(mbs, gen, grid, rotor_node, 0, initial_fluxes=fluxes, time_step=protocol.step,
+                              sensors=False, rotor_reference_speed=sun_reference_speed)
     drive_load = drive.add_to(mbs, stage.marker_carrier)
     friction = None
     if gen.friction > 0.0:
+        # With a reference motion the coordinate is a deviation: the friction torque −f(q̇ + Ω) is a
+        # damper on q̇ plus a constant −f Ω.
         friction = int(mbs.AddObject(eii.ObjectConnectorCoordinateSpringDamper(
-            name="generator_friction", markerNumbers=[stage.marker_ground, stage.marker_sun], stiffness=0.0,
+            name="generator_friction", markerNumbers=[stage.marker_ground, rotor_marker], stiffness=0.0,
             damping=gen.friction)))
+        if sun_reference_speed:
+            mbs.AddLoad(eii.LoadCoordinate(name="generator_friction_reference", markerNumber=rotor_marker,
+                                           load=-gen.friction * sun_reference_speed))
     flux_sensor = int(mbs.AddSensor(eii.SensorNode(nodeNumber=generator.flux_node,
                                                    outputVariableType=exu.OutputVariableType.Coordinates,
                                                    storeInternal=True, writeToFile=False)))
+    rotor_sensors = None
+    if shaft is not None:
+        rotor_sensors = tuple(int(mbs.AddSensor(eii.SensorNode(nodeNumber=rotor_node, outputVariableType=kind,
+                                                               storeInternal=True, writeToFile=False)))
+                              for kind in (exu.OutputVariableType.Coordinates, exu.OutputVariableType.Coordinates_t))
     return DrivetrainItems(stage=stage, generator=generator, drive_load=drive_load, flux_sensor=flux_sensor,
-                           friction_connector=friction, start=start, carrier_torque=carrier_torque)
+                           friction_connector=friction, start=start, carrier_torque=carrier_torque,
+                           rotor_node=rotor_node, rotor_reference_speed=sun_reference_speed, shaft=shaft_items,
+                           rotor_sensors=rotor_sensors)
+
+
+def _add_generator_rotor(mbs, stage: PlanetaryStageItems, inertia: float, shaft, shaft_torque: float,
+                         speed: float, reference_motion: bool):
+    """The generator rotor as a body of its own behind a flexible shaft from the sun, started with the
+    shaft's static twist T/k. Its coordinate follows the sun's convention (a deviation from the same
+    Ω t with a reference motion), so the shaft spring acts on the true twist either way."""
+    sun_angle = float(mbs.GetNodeParameter(stage.node_sun, "initialCoordinates")[0])
+    # rotor in equilibrium: k (θ_s − θ_r) + T_em = 0 with T_em = −shaft_torque, so θ_r = θ_s − T/k
+    twist = -shaft_torque / shaft.torsional_stiffness
+    node = int(mbs.AddNode(eii.Node1D(name="generator_rotor", referenceCoordinates=[0.0],
+                                      initialCoordinates=[sun_angle + twist],
+                                      initialVelocities=[0.0 if reference_motion else speed])))
+    mbs.AddObject(eii.ObjectRotationalMass1D(name="generator_rotor_body", nodeNumber=node, inertia=inertia))
+    marker = int(mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=0)))
+    items = add_shaft(mbs, stage.marker_sun, marker, shaft, sensor=False)
+    return node, marker, items
 

@@ -80,7 +80,8 @@ def check_time_step(generator: GeneratorParameters, grid: GridParameters, time_s
 
 def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: GridParameters, rotor_node: int,
                   rotor_coordinate: int = 0, initial_fluxes=None, time_step: float | None = None,
-                  sensors: bool = True, name: str = "generator") -> GeneratorItems:
+                  sensors: bool = True, name: str = "generator",
+                  rotor_reference_speed: float = 0.0) -> GeneratorItems:
     """Add the abc-frame induction machine of SPEC.md section 4 to ``mbs``, acting on a rotor coordinate.
 
     Parameters
@@ -94,6 +95,8 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         :func:`electrical.steady_state.initial_fluxes`); zero (machine de-energised) if None
     time_step : if given, the solver step [s] is checked with :func:`check_time_step`
     sensors : add the current, torque and power sensors (storeInternal, no files)
+    rotor_reference_speed : Ω [rad/s] when the rotor coordinate holds the deviation q from a rigid
+        motion (as a stage built with ``reference_motion=True`` does): θ_mech = q + Ω t, speed q̇ + Ω
 
     The rotor's inertia and friction are *not* added: they belong to the user's body.
     After ``mbs.Assemble()``, call :func:`initialize_flux_rates` before an implicit solve
@@ -133,22 +136,24 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         numberOfODE1Coordinates=6)))
     rc = rotor_coordinate
 
+    omega_ref = require_finite("rotor_reference_speed", rotor_reference_speed)
+    p_omega_ref = pole_pairs * omega_ref
     if scalar_rotor:
-        def rotor_angle() -> float:
-            return theta_ref + pole_pairs * node_output(rotor_node, _COORDS)
+        def rotor_angle(t: float) -> float:
+            return theta_ref + pole_pairs * node_output(rotor_node, _COORDS) + p_omega_ref * t
 
         def rotor_speed() -> float:
-            return node_output(rotor_node, _COORDS_T)
+            return node_output(rotor_node, _COORDS_T) + omega_ref
     else:
-        def rotor_angle() -> float:
-            return theta_ref + pole_pairs * float(node_output(rotor_node, _COORDS)[rc])
+        def rotor_angle(t: float) -> float:
+            return theta_ref + pole_pairs * float(node_output(rotor_node, _COORDS)[rc]) + p_omega_ref * t
 
         def rotor_speed() -> float:
-            return float(node_output(rotor_node, _COORDS_T)[rc])
+            return float(node_output(rotor_node, _COORDS_T)[rc]) + omega_ref
 
     def flux_rhs(mbs_, t, item_number, q):
         # Called every Newton iteration: scalars only; the angle is the solver's current iterate.
-        theta = rotor_angle()
+        theta = rotor_angle(t)
         psa, psb, psc, pra, prb, prc = q     # Exudyn passes q as a list of floats: fast scalar arithmetic
         isa, isb, isc, ira, irb, irc = k_currents(theta, psa, psb, psc, pra, prb, prc)
         va, vb, vc = voltage(t)
@@ -160,7 +165,7 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
     rotor_marker = int(mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=rotor_node, coordinate=rc)))
 
     def torque_load(mbs_, t, load):
-        theta = rotor_angle()
+        theta = rotor_angle(t)
         # tolist(): GetNodeOutput gives a numpy array, and arithmetic on numpy scalars is ~4x slower
         # than on floats (kernel.currents: 6.1 vs 1.7 µs).
         psa, psb, psc, pra, prb, prc = node_output(flux_node, _COORDS).tolist()
@@ -173,19 +178,19 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
 
     current_sensor = torque_sensor = power_sensor = None
     if sensors:
-        def state(mbs_):
-            return rotor_angle(), node_output(flux_node, _COORDS).tolist()
+        def state(mbs_, t):
+            return rotor_angle(t), node_output(flux_node, _COORDS).tolist()
 
         def sense_currents(mbs_, t, sensor_numbers, factors, configuration):
-            theta, psi = state(mbs_)
+            theta, psi = state(mbs_, t)
             return list(k_currents(theta, *psi))
 
         def sense_torque(mbs_, t, sensor_numbers, factors, configuration):
-            theta, psi = state(mbs_)
+            theta, psi = state(mbs_, t)
             return [k_torque(theta, *psi)]
 
         def sense_power(mbs_, t, sensor_numbers, factors, configuration):
-            theta, psi = state(mbs_)
+            theta, psi = state(mbs_, t)
             isa, isb, isc, ira, irb, irc = k_currents(theta, *psi)
             va, vb, vc = voltage(t)
             speed = rotor_speed()
@@ -201,7 +206,7 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         power_sensor = add_sensor("power", sense_power)
 
     def flux_rates(t: float, angle: float, psi) -> list[float]:
-        theta = pole_pairs * angle
+        theta = pole_pairs * (angle + omega_ref * t)
         return list(kernel.flux_derivative(theta, *voltage(t), *psi))
 
     return GeneratorItems(flux_node=flux_node, flux_object=flux_object, rotor_marker=rotor_marker,

@@ -28,8 +28,11 @@ class RunProtocol:
     step : solver time step [s]
     solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
     spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency
-    newton_absolute_tolerance : absolute Newton tolerance (EXUDYN_NOTES: 1e-10 is below the rounding
-        floor of the mesh forces and makes the solver cut steps silently)
+    newton_absolute_tolerance : absolute Newton tolerance. With absolute angles it must stay near 1e-4
+        (EXUDYN_NOTES: the mesh forces from angles of ~1e3 rad have a rounding floor near 1e-5 N, and
+        tighter tolerances make the solver cut steps); the reference-motion formulation allows tighter
+    reference_motion : the stage's coordinates are deviations from the rigid motion of the start (the
+        mesh deflections are then never formed by subtracting large absolute angles)
     stiffness : 'varying' (the gearbox's mesh waveform) or 'constant' (ε K_min: the paper's Fig. 7c)
     resolution : the frequency resolution asked for [Hz]; the record must be at least 1/resolution
     search_hz : half-width of the window in which each line is searched [Hz]
@@ -44,6 +47,7 @@ class RunProtocol:
     solver: str = "generalized_alpha"
     spectral_radius: float = 0.6
     newton_absolute_tolerance: float = 1e-4
+    reference_motion: bool = True
     stiffness: str = "varying"
     resolution: float = 0.1
     search_hz: float = 0.3

@@ -24,11 +24,13 @@ import scipy.signal
 from electrical.grid import phase_voltages
 from electrical.machine import currents as machine_currents
 from electrical.machine import electromagnetic_torque_from_flux
-from mbs_models.kinematics import characteristic_frequencies, check_time_step, mesh_deflections_and_forces
+from mbs_models.kinematics import (carrier_speed_from_sun, characteristic_frequencies, check_time_step,
+                                   mesh_deflections_and_forces)
 from mbs_models.validation import ParameterError
 
 from .config import dump_config
 from .drivetrain import Drive, DrivetrainItems, add_drivetrain, mesh_waveform
+from .generator import initialize_flux_rates
 from .parameters import DrivetrainParameters
 from .protocol import RunProtocol
 from .results import RunResult
@@ -132,12 +134,12 @@ def _diagnose(mbs, items: DrivetrainItems, detail: str) -> RunDiverged:
     names = _member_names(items)
     nodes = [items.stage.node_sun, items.stage.node_carrier, *items.stage.node_planets]
     worst, worst_value = "the drive train", -1.0
-    for name, node in zip(names, nodes):
-        q = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates))
-        v = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t))
+    for index, (name, node) in enumerate(zip(names, nodes)):
+        q, v = items.stage.absolute(t, float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates)),
+                                    float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)), index)
         if not (math.isfinite(q) and math.isfinite(v)):
             return RunDiverged(t, name, f"{detail}; angle {q}, speed {v}")
-        v0 = float(mbs.GetNodeParameter(node, "initialVelocities")[0])
+        v0 = items.stage.absolute(0.0, 0.0, float(mbs.GetNodeParameter(node, "initialVelocities")[0]), index)[1]
         deviation = abs(v - v0) / max(abs(v0), 1.0)
         if deviation > worst_value:
             worst, worst_value = f"{name} (speed {v:.6g} rad/s, started at {v0:.6g} rad/s)", deviation
@@ -186,11 +188,12 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     torque_lines = torque_line_frequencies(freqs_start)
     current_lines = current_line_frequencies(freqs_start, params.grid.frequency, protocol.current_order)
     protocol.check_lines(max(list(torque_lines.values()) + list(current_lines.values())))
-    carrier_speed = float(mbs.GetNodeParameter(items.stage.node_carrier, "initialVelocities")[0])
-    check_time_step(params.gearbox, protocol.step, carrier_speed, waveform=mesh_waveform(params, protocol))
+    check_time_step(params.gearbox, protocol.step, carrier_speed_from_sun(params.gearbox, items.start.speed),
+                    waveform=mesh_waveform(params, protocol))
     watchdog = _Watchdog(items.stage.node_sun, items.generator.flux_node, progress)
     mbs.SetPreStepUserFunction(watchdog)
     mbs.Assemble()
+    initialize_flux_rates(mbs, items.generator)
     ss = simulation_settings(protocol)
     solve_start = wallclock.perf_counter()
     # Exudyn prints its warnings and failure reports to stdout, which would corrupt --json output;
@@ -219,8 +222,7 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
 
 def _post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items: DrivetrainItems) -> RunResult:
     stage, gen, grid = items.stage, params.generator, params.grid
-    angles = np.column_stack([_stored(mbs, s)[:, 1] for s in stage.sensor_angles])
-    speeds = np.column_stack([_stored(mbs, s)[:, 1] for s in stage.sensor_speeds])
+    _, angles, speeds = stage.coordinates(mbs)  # absolute angles and speeds, whatever the formulation
     flux_data = _stored(mbs, items.flux_sensor)
     t_all, psi = flux_data[:, 0], flux_data[:, 1:7]
     expected = protocol.number_of_steps + 1
@@ -236,7 +238,11 @@ def _post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, item
     # the record: the last record_time seconds, decimation × record_samples solver samples
     d = protocol.decimation
     start = protocol.number_of_steps - d * protocol.record_samples + 1
-    theta_el = gen.pole_pairs * angles[:, 0]
+    if items.rotor_sensors is None:
+        rotor_angle = angles[:, 0]
+    else:  # the rotor behind a shaft: its coordinate follows the sun's reference motion
+        rotor_angle = _stored(mbs, items.rotor_sensors[0])[:, 1] + items.rotor_reference_speed * t_all
+    theta_el = gen.pole_pairs * rotor_angle
     i_all = machine_currents(gen, psi, theta_el)
     t_em_all = electromagnetic_torque_from_flux(gen, psi, theta_el)
     history = mesh_deflections_and_forces(stage.law, angles, speeds, t_all)

@@ -226,3 +226,24 @@ def test_bad_time_step_node_and_fluxes_are_refused():
         add_generator(mbs, GEN, GRID, node, initial_fluxes=[0.0] * 5)
     with pytest.raises(ParameterError):
         add_generator(mbs, GEN, GRID, node, time_step=0.01)
+
+
+def test_rotor_coordinate_as_deviation_from_a_reference_motion():
+    """A rotor whose coordinate is the deviation q from Ω t (rotor_reference_speed = Ω) gives the same
+    machine as one with the absolute angle: started from the steady state it stays there, and its
+    torque equals the absolute-angle model's."""
+    state = ss.speed_for_torque(GEN, GRID, 26.0)
+    psi0 = ss.initial_fluxes(GEN, GRID, state)
+    results = []
+    for reference in (False, True):
+        mbs = exu.SystemContainer().AddSystem()
+        node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialVelocities=[0.0 if reference else state.speed]))
+        mbs.AddObject(eii.ObjectRotationalMass1D(nodeNumber=node, inertia=GEN.rotor_inertia))
+        marker = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
+        mbs.AddLoad(eii.LoadCoordinate(markerNumber=marker, load=26.0))
+        items = add_generator(mbs, GEN, GRID, node, 0, initial_fluxes=psi0,
+                              rotor_reference_speed=state.speed if reference else 0.0)
+        simulate(mbs, 0.2, items=items)
+        results.append(mbs.GetSensorStoredData(items.torque_sensor)[:, 1])
+    assert np.max(np.abs(results[1] - state.torque)) < TOL * abs(state.torque)
+    assert np.max(np.abs(results[1] - results[0])) < 1e-6 * abs(state.torque)
