@@ -28,9 +28,10 @@ class RunProtocol:
     step : solver time step [s]
     solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
     spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency
-    newton_absolute_tolerance : absolute Newton tolerance. With absolute angles it must stay near 1e-4
-        (EXUDYN_NOTES: the mesh forces from angles of ~1e3 rad have a rounding floor near 1e-5 N, and
-        tighter tolerances make the solver cut steps); the reference-motion formulation allows tighter
+    newton_absolute_tolerance : absolute Newton tolerance; None = 1e-8 with the reference motion, 1e-4
+        with absolute angles (EXUDYN_NOTES: mesh forces from angles of ~1e3 rad have a rounding floor
+        near 1e-5 N, and tighter tolerances make the solver cut steps). With 1e-4 the numerical noise
+        floor of the spectra sits 20 to 40 dB higher than with 1e-8 (measured on the full-load case)
     reference_motion : the stage's coordinates are deviations from the rigid motion of the start (the
         mesh deflections are then never formed by subtracting large absolute angles)
     stiffness : 'varying' (the gearbox's mesh waveform) or 'constant' (ε K_min: the paper's Fig. 7c)
@@ -46,7 +47,7 @@ class RunProtocol:
     step: float = 2e-5
     solver: str = "generalized_alpha"
     spectral_radius: float = 0.6
-    newton_absolute_tolerance: float = 1e-4
+    newton_absolute_tolerance: float | None = None
     reference_motion: bool = True
     stiffness: str = "varying"
     resolution: float = 0.1
@@ -70,7 +71,8 @@ class RunProtocol:
         radius = require_finite("spectral_radius", self.spectral_radius)
         if not 0.0 <= radius <= 1.0:
             raise ParameterError("spectral_radius", radius, "must be in [0, 1]")
-        require_positive("newton_absolute_tolerance", self.newton_absolute_tolerance)
+        if self.newton_absolute_tolerance is not None:
+            require_positive("newton_absolute_tolerance", self.newton_absolute_tolerance)
         require_choice("stiffness", self.stiffness, STIFFNESS_CHOICES)
         require_positive("resolution", self.resolution)
         if self.record_time * self.resolution < 1.0 - 1e-9:
@@ -98,6 +100,13 @@ class RunProtocol:
         steps = self.total_time / self.step
         if abs(steps - round(steps)) > 1e-6 * max(1.0, steps):
             raise ParameterError("step", self.step, "settle_time + record_time must be a whole number of steps")
+
+    @property
+    def newton_tolerance(self) -> float:
+        """The absolute Newton tolerance in force: the given one, or the formulation's default."""
+        if self.newton_absolute_tolerance is not None:
+            return self.newton_absolute_tolerance
+        return 1e-8 if self.reference_motion else 1e-4
 
     @property
     def total_time(self) -> float:

@@ -112,7 +112,7 @@ def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
     ss.timeIntegration.verboseMode = 0
     ss.timeIntegration.stepInformation = 0
     ss.timeIntegration.adaptiveStep = False
-    ss.timeIntegration.newton.absoluteTolerance = protocol.newton_absolute_tolerance
+    ss.timeIntegration.newton.absoluteTolerance = protocol.newton_tolerance
     ss.timeIntegration.generalizedAlpha.spectralRadius = protocol.spectral_radius
     ss.show.statistics = False
     return ss
