@@ -1,8 +1,12 @@
-"""Batches of runs on a local process pool: the paper's cases, load studies, convergence checks.
+"""Batches of runs on a local process pool or a Dask cluster: the paper's cases, load studies, sweeps.
 
 Each case runs in its own process, writes its own outputs whole into its own directory as soon as it
 ends, and returns a small summary (line table and metadata, not the time series). A case that fails is
 recorded with its error; the others go on.
+
+:func:`run_cases` runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` by default; given a
+``dask.distributed.Client`` it submits the same case function to that cluster instead. A caller with its
+own per-case work (the sweep's completion marker, :mod:`coupling.sweep`) passes it as ``runner``.
 """
 from __future__ import annotations
 
@@ -60,23 +64,42 @@ def _run_case(case: Case, out: str, write_outputs: bool) -> CaseOutcome:
         return CaseOutcome(case.name, False, error=f"{type(error).__name__}: {error}\n{traceback.format_exc()}")
 
 
+CaseRunner = Callable[[Case, str, bool], CaseOutcome]
+
+
 def run_cases(cases: list[Case], out: str | os.PathLike, workers: int = 1, write_outputs: bool = True,
-              on_done: Callable[[CaseOutcome, int, int], None] | None = None) -> list[CaseOutcome]:
-    """Run ``cases`` on ``workers`` processes (1: in this process); returns outcomes in case order."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+              on_done: Callable[[CaseOutcome, int, int], None] | None = None, *, client: Any = None,
+              runner: CaseRunner | None = None) -> list[CaseOutcome]:
+    """Run ``cases`` and return their outcomes in case order.
+
+    workers : processes of the local pool (1: in this process); ignored when ``client`` is given
+    on_done : called in this process as ``on_done(outcome, done, total)`` as each case ends
+    client : a ``dask.distributed.Client``: the cases run on its cluster instead of a local pool. Its
+        workers write into ``out``, so ``out`` must be a path they see (a shared file system; any path
+        for a ``LocalCluster``)
+    runner : the function a worker calls, ``runner(case, out, write_outputs) -> CaseOutcome``; it must be
+        importable by name (module level); it should record a failing run in its outcome
+        rather than raise (an exception ends the batch with ``workers=1``, and is recorded as "worker
+        failed" on a pool or a cluster). Default: run, write ``write_run_outputs``
+        into ``out/case.name``, return the summary
+    """
+    runner = runner or _run_case
+    if client is None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ParameterError("--workers", workers, "must be an integer >= 1")
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise ParameterError("cases", names, "case names must be unique (each is an output directory)")
     outcomes: dict[str, CaseOutcome] = {}
-    if workers == 1:
+    if client is not None:
+        _run_on_dask(client, cases, str(out), write_outputs, on_done, runner, outcomes)
+    elif workers == 1:
         for k, case in enumerate(cases):
-            outcomes[case.name] = _run_case(case, str(out), write_outputs)
+            outcomes[case.name] = runner(case, str(out), write_outputs)
             if on_done:
                 on_done(outcomes[case.name], k + 1, len(cases))
     else:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(_run_case, case, str(out), write_outputs): case for case in cases}
+            futures = {pool.submit(runner, case, str(out), write_outputs): case for case in cases}
             for k, future in enumerate(as_completed(futures)):
                 case = futures[future]
                 try:
@@ -87,6 +110,28 @@ def run_cases(cases: list[Case], out: str | os.PathLike, workers: int = 1, write
                 if on_done:
                     on_done(outcome, k + 1, len(cases))
     return [outcomes[c.name] for c in cases]
+
+
+def _run_on_dask(client: Any, cases: list[Case], out: str, write_outputs: bool,
+                 on_done: Callable[[CaseOutcome, int, int], None] | None, runner: CaseRunner,
+                 outcomes: dict[str, CaseOutcome]) -> None:
+    from distributed import as_completed as dask_as_completed  # there is a Client, so dask is installed
+    # pure=False: a case is a simulation with side effects (its files), never to be deduplicated or cached
+    futures = {client.submit(runner, case, out, write_outputs, pure=False, key=f"gearsig-case-{case.name}-"
+                             f"{os.urandom(4).hex()}"): case for case in cases}
+    try:
+        for k, future in enumerate(dask_as_completed(list(futures))):
+            case = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as error:  # the worker died (KilledWorker) or could not import gearsig
+                outcome = CaseOutcome(case.name, False, error=f"worker failed: {type(error).__name__}: {error}")
+            outcomes[case.name] = outcome
+            if on_done:
+                on_done(outcome, k + 1, len(cases))
+    finally:
+        # an interrupted batch must not leave the cluster running the rest of it
+        client.cancel([f for f in futures if not f.done()])
 
 
 def with_protocol(protocol: RunProtocol, **changes) -> RunProtocol:

@@ -1,0 +1,106 @@
+"""``gearsig sweep``: a parameter sweep (a grid of runs) on a local process pool or a Dask cluster."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from mbs_models.validation import ParameterError
+
+from ..protocol import RunProtocol
+from .common import add_source_arguments, load_source
+from .run import prepare_output_directory, protocol_from_args
+
+EPILOG = """\
+NAME is a protocol field (load, settle_time, record_time, step, ...) or any numeric parameter by its
+configuration path, as in a TOML file: gearbox.mesh.damping_ratio, generator.rotor_resistance,
+gearbox.transmission_error.amplitude_sun, an array element gearbox.planet_angles[1], or
+gearbox.number_of_planets (equally spaced planets). Values: START:STOP:STEP (STOP included when it lands
+on the grid) or a list V1,V2,... . A value may carry a unit of the parameter's dimension, as in
+configuration files (gearbox.material.face_width=10mm:30mm:5mm; START, STOP and STEP in the same unit);
+a plain number is in the stored unit (SI, speeds in rpm). Several --vary make a grid. When you vary
+record_time, give --resolution (its default is 1/--record, which shorter records cannot reach).
+
+Output: DIR/cases/<case>/ per case (its files, summary.json written last), DIR/summary.csv (every case's
+values, status, error, mean speeds and torque, each line's level_db and above_floor_db), DIR/sweep.json.
+
+Exit status: 0 every case ran, 1 some cases failed (recorded in summary.csv and their error.txt),
+2 bad input (nothing ran).
+
+Examples:
+  gearsig sweep --vary load=0:1:0.1 --workers 2 --out load_study
+  gearsig sweep --vary load=0.5,1 --vary gearbox.material.face_width=10mm:30mm:10mm --scheduler tcp://head:8786
+"""
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "sweep", help="a parameter sweep: a grid of runs, a summary table of their line levels",
+        description="Run the drive train for every point of a grid of parameter values, on a local process\n"
+                    "pool or a Dask cluster. Each case is written whole into its own directory as soon as it\n"
+                    "ends; a summary table (CSV) of every case's line levels is written at the end.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_source_arguments(parser)
+    parser.add_argument("--vary", metavar="NAME=START:STOP:STEP", action="append", required=True,
+                        help="a parameter and its values (repeat for a grid); see below")
+    parser.add_argument("--workers", metavar="N", type=int, default=None,
+                        help="runs in parallel on this machine (processes; default 1); not with --scheduler")
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="run on a Dask distributed cluster, e.g. tcp://HOST:8786 (needs "
+                             "pip install \"gearsig[distributed]\"; the workers need gearsig and must see --out "
+                             "at the same path)")
+    parser.add_argument("--out", metavar="DIR", default="gearsig_sweep", help="output directory (default gearsig_sweep)")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the cases an earlier sweep into DIR finished; run only the missing and failed ones")
+    parser.add_argument("--outputs", choices=("full", "data", "lines"), default="full",
+                        help="per case: full = run.npz, lines.csv and plots (as gearsig run; default), data = "
+                             "run.npz and lines.csv, lines = lines.csv only (small)")
+    parser.add_argument("--dry-run", action="store_true", help="list the cases (and those that cannot be built); run nothing")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr (failures are still reported)")
+    protocol = parser.add_argument_group("base protocol (a --vary of a protocol field replaces its value)")
+    defaults = RunProtocol()
+    # the same options, names and meanings as ``gearsig run`` (protocol_from_args reads them)
+    protocol.add_argument("--load", type=float, default=defaults.load,
+                          help="carrier drive as a fraction of the rated 26 N m at the generator (default 1)")
+    protocol.add_argument("--settle", type=float, default=defaults.settle_time, help="settling time [s] (default 1)")
+    protocol.add_argument("--record", type=float, default=defaults.record_time, help="record time [s] (default 10)")
+    protocol.add_argument("--stiffness", choices=("varying", "constant"), default="varying",
+                          help="mesh stiffness: the gearbox's waveform, or constant ε K_min")
+    protocol.add_argument("--step", type=float, default=defaults.step,
+                          help=f"solver step [s] (default {defaults.step:g})")
+    protocol.add_argument("--sample-rate", type=float, default=defaults.sample_rate,
+                          help=f"output sampling rate [Hz] (default {defaults.sample_rate:g})")
+    protocol.add_argument("--resolution", type=float, default=None,
+                          help="frequency resolution asked for [Hz] (default 1/record)")
+    protocol.add_argument("--solver", choices=("generalized_alpha", "rk44"), default=defaults.solver)
+    protocol.add_argument("--current-order", type=int, default=1,
+                          help="highest order of the eq. (36) stator-current sidebands in the line table")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..sweep import plan_sweep, sweep
+    if args.scheduler is not None and args.workers is not None:
+        raise ParameterError("--workers", args.workers, "the cluster's workers run the cases: give --workers "
+                                                        "(a local pool) or --scheduler, not both")
+    params = load_source(args)
+    protocol = protocol_from_args(args)
+    if args.dry_run:
+        points = plan_sweep(params, args.vary, protocol, args.outputs)
+        for point in points:
+            print(point.name if point.case is not None else f"{point.name}  CANNOT BE BUILT: {point.error}")
+        print(f"{len(points)} case(s), {sum(p.case is None for p in points)} cannot be built", file=sys.stderr)
+        return 0
+    out = prepare_output_directory(args.out)
+    start = time.perf_counter()
+
+    def on_done(outcome, done, total):
+        if not args.quiet:
+            state = "ok" if outcome.ok else f"FAILED: {outcome.error.strip().splitlines()[0]}"
+            print(f"[{done}/{total}] {outcome.name} {state} ({time.perf_counter() - start:.0f} s)", file=sys.stderr)
+
+    result = sweep(params, args.vary, out=out, protocol=protocol, workers=args.workers, client=args.scheduler,
+                   resume=args.resume, outputs=args.outputs, on_done=on_done)
+    print(f"gearsig sweep: {result.report()}", file=sys.stderr)
+    print(f"wrote {out / 'summary.csv'} ({len(result.outcomes)} cases)")
+    return 0 if result.ok else 1

@@ -1,0 +1,782 @@
+"""Parameter sweeps: one drive train, a grid of values of some of its parameters, one run per grid point.
+
+A variation names what it varies and lists the values:
+
+- a protocol field by its name (``load``, ``settle_time``, ``record_time``, ``step``, ...; ``protocol.load``
+  is accepted too), or
+- any numeric parameter by its configuration path, as in a TOML file: ``gearbox.mesh.damping_ratio``,
+  ``gearbox.transmission_error.amplitude_sun``, ``generator.rotor_resistance``; an array element by its
+  index, ``gearbox.planet_angles[1]``, ``grid.harmonics[0].amplitude``; and ``gearbox.number_of_planets``
+  (the config file's convenience key: that many equally spaced planets).
+
+Values are written ``START:STOP:STEP`` (STOP included when it lands on the grid) or as a list
+``V1,V2,...``. Each value may carry a unit of the parameter's dimension as in configuration files
+(``gearbox.material.face_width=10mm:30mm:5mm``, ``gearbox.planet_angles[1]=115deg:125deg:5deg``); a
+plain number is in the unit the parameter is stored in (SI, speeds in rpm), and a dimensionless
+parameter takes plain numbers only. Several variations make a grid (Cartesian product, the last one
+varying fastest).
+
+Every case is rebuilt through the configuration layer (:func:`coupling.config.from_dict`, and the
+:class:`~coupling.protocol.RunProtocol` constructor for protocol fields), so each one passes every check
+a configuration file would; a case that cannot be built (a gearbox that does not close) or cannot run
+(a load beyond pull-out, a diverged run) is recorded as failed with its error and the others go on.
+
+Layout of the output directory ``out``::
+
+    sweep.json               what was asked: base parameters (TOML), protocol, variations, case names
+    summary.csv              one row per case (written at the end, atomically)
+    cases/<case>/            one directory per case, named from its values (``load=0.5__gearbox...``)
+        parameters.toml      the case's parameters (``gearsig run --config`` reads it)
+        run.npz, lines.csv, *.png   the run's outputs (see ``outputs`` of :func:`sweep`)
+        error.txt            a failed case's error
+        summary.json         written last, atomically: the case is over (status ok or failed)
+
+``resume=True`` skips the cases whose ``summary.json`` says ok and was made from the same parameters
+and protocol; failed and missing cases run again.
+
+Example (a notebook)::
+
+    from coupling.presets import get_preset
+    from coupling.protocol import RunProtocol
+    from coupling.sweep import sweep
+    result = sweep(get_preset("daneshi_far_2012"), {"load": "0.2:1:0.2",
+                   "gearbox.mesh.damping_ratio": [0.05, 0.1]}, out="study", workers=2)
+    result.column("torque:f_m:level_db")
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import dataclasses
+import decimal
+import hashlib
+import io
+import itertools
+import json
+import math
+import numbers
+import os
+import re
+import sys
+import time
+import traceback
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+from mbs_models.validation import ParameterError
+
+from .config import dump_config, from_dict
+from .parameters import DrivetrainParameters
+from .protocol import RunProtocol
+from .results import write_atomically
+from .study import Case, CaseOutcome, run_cases
+from .units import parse_quantity
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - exercised on Python 3.10 only
+    import tomli as tomllib
+
+OUTPUT_MODES = ("full", "data", "lines")
+MARKER = "summary.json"
+ERROR_FILE = "error.txt"
+PARAMETERS_FILE = "parameters.toml"
+SUMMARY_CSV = "summary.csv"
+MANIFEST = "sweep.json"
+CASES_DIR = "cases"
+MAX_CASES = 100_000
+MAX_VALUES = 10_000
+INSTALL_HINT = 'pip install "gearsig[distributed]"'
+
+_PROTOCOL_FIELDS = {f.name for f in dataclasses.fields(RunProtocol)}
+_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[(\d+)\])?$")
+_PLAIN_NUMBER = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*$")
+
+
+# ------------------------------------------------------------------------------------------ variations
+@dataclass(frozen=True)
+class Variation:
+    """One swept quantity.
+
+    name : a protocol field (``load``) or a configuration path (``gearbox.mesh.damping_ratio``)
+    values : the values, in the unit the parameter is stored in (SI; speeds in rpm); ints for integer
+        parameters
+    unit : that stored unit ('' when dimensionless), for display
+    source : what the user wrote (the ``--vary`` text), named in errors
+    """
+
+    name: str
+    values: tuple[float | int, ...]
+    unit: str = ""
+    source: str = ""
+
+
+@dataclass(frozen=True)
+class _Target:
+    """Where a variation's name points: the protocol, or a path into the configuration dict."""
+
+    name: str                 # canonical name (``load``, ``gearbox.mesh.damping_ratio``)
+    protocol: bool
+    parts: tuple[tuple[str, int | None], ...]
+    integer: bool
+    unit: str | None          # the dimension for parse_quantity; None = dimensionless
+
+
+def _refuse(source: str, rule: str) -> ParameterError:
+    return ParameterError("--vary", source, rule)
+
+
+def _unwrap_optional(annotation: Any) -> tuple[Any, bool]:
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return inner[0], True
+    return annotation, False
+
+
+def _numeric_kind(annotation: Any, path: str, source: str) -> bool:
+    """True for an integer parameter, False for a float one; refuses anything else."""
+    if annotation is bool:
+        raise _refuse(source, f"{path} is not numeric (true/false): only numeric parameters can be swept")
+    if annotation is str:
+        raise _refuse(source, f"{path} is not numeric (a name or choice): only numeric parameters can be swept")
+    if annotation is int:
+        return True
+    if annotation is float:
+        return False
+    raise _refuse(source, f"{path} is not a numeric parameter")
+
+
+def _resolve(name: str, params: DrivetrainParameters, source: str) -> _Target:
+    """Check that ``name`` is a numeric protocol field or configuration path of ``params``."""
+    name = name.strip()
+    if name.startswith("protocol."):
+        name = name[len("protocol."):]
+    if name in _PROTOCOL_FIELDS:
+        hint, _ = _unwrap_optional(typing.get_type_hints(RunProtocol)[name])
+        integer = _numeric_kind(hint, name, source)
+        return _Target(name, True, ((name, None),), integer, RunProtocol.UNITS.get(name))
+    if name == "gearbox.number_of_planets":
+        # the config file's convenience key: replaces planet_angles by that many equally spaced planets
+        return _Target(name, False, (("gearbox", None), ("number_of_planets", None)), True, None)
+    raw_parts = name.split(".")
+    parts: list[tuple[str, int | None]] = []
+    for raw in raw_parts:
+        match = _PART.match(raw.strip())
+        if not match:
+            raise _refuse(source, f"{name!r} is not a parameter name: expected a protocol field "
+                                  f"({', '.join(sorted(_PROTOCOL_FIELDS))}) or a configuration path like "
+                                  f"gearbox.mesh.damping_ratio (an element: gearbox.planet_angles[1])")
+        parts.append((match.group(1), int(match.group(2)) if match.group(2) is not None else None))
+    obj: Any = params
+    walked = ""
+    for depth, (key, index) in enumerate(parts):
+        cls = type(obj)
+        fields_ = {f.name: f for f in dataclasses.fields(cls)}
+        if key not in fields_:
+            valid = list(fields_)
+            if depth == 0:
+                valid += sorted(_PROTOCOL_FIELDS)
+            where = f"of {walked}" if walked else "at the top level (parameters and protocol)"
+            raise _refuse(source, f"unknown parameter {_join(walked, key)!r}; valid names {where}: "
+                                  + ", ".join(valid))
+        # an optional number left unset (k_min = None) is swept like any other: the value replaces None
+        hint, _ = _unwrap_optional(typing.get_type_hints(cls)[key])
+        unit = getattr(cls, "UNITS", {}).get(key)
+        value = getattr(obj, key)
+        here = _join(walked, key)
+        last = depth == len(parts) - 1
+        if typing.get_origin(hint) is tuple:
+            if index is None:
+                raise _refuse(source, f"{here} is an array: vary one element, e.g. {here}[0]")
+            if not isinstance(value, tuple) or index >= len(value):
+                size = len(value) if isinstance(value, tuple) else 0
+                raise _refuse(source, f"{here}[{index}] does not exist: {here} has {size} element(s)")
+            args = typing.get_args(hint)
+            hint = args[0] if len(args) == 2 and args[1] is Ellipsis else args[index]
+            value = value[index]
+            here = f"{here}[{index}]"
+        elif index is not None:
+            raise _refuse(source, f"{here} is not an array: drop the [{index}]")
+        if dataclasses.is_dataclass(hint):
+            if value is None:
+                raise _refuse(source, f"{here} is not set in these parameters (None): give it in the "
+                                      f"configuration file first, then vary its keys")
+            if last:
+                raise _refuse(source, f"{here} is a table, not a number: vary one of its keys: "
+                                      + ", ".join(f.name for f in dataclasses.fields(hint)))
+            obj, walked = value, here
+            continue
+        if not last:
+            raise _refuse(source, f"{here} is a value, not a table: nothing below it to vary")
+        integer = _numeric_kind(hint, here, source)
+        return _Target(here, False, tuple(parts), integer, unit)
+    raise _refuse(source, f"{name!r} names no parameter")  # pragma: no cover - loop always returns
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _number(token: str, target: _Target, source: str) -> float:
+    token = token.strip()
+    if not token:
+        raise _refuse(source, "a value is empty")
+    if target.unit is None:
+        if not _PLAIN_NUMBER.match(token):
+            raise _refuse(source, f"{token!r} is not a number ({target.name} is dimensionless: plain numbers, "
+                                  f"no unit)")
+        value = float(token)
+    else:
+        try:
+            value = parse_quantity(token, target.unit)
+        except ValueError as error:
+            raise _refuse(source, f"{token!r}: {error}") from None
+    if not math.isfinite(value):
+        raise _refuse(source, f"{token!r} is not finite")
+    return value
+
+
+_TOKEN = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+def _split_token(token: str, target: _Target, source: str) -> tuple[decimal.Decimal, str]:
+    """``"10 mm"`` → (Decimal("10"), "mm"); the number exactly as written."""
+    match = _TOKEN.match(token)
+    if not match:
+        _number(token, target, source)  # raises with the reason
+        raise _refuse(source, f"{token!r} is not a number")  # pragma: no cover
+    return decimal.Decimal(match.group(1)), match.group(2).replace(" ", "")
+
+
+def _range(tokens: list[str], target: _Target, source: str) -> list[float | int]:
+    """START:STOP:STEP on the grid of the numbers as written, each value then read as if the user had
+    typed it: 0.1:0.3:0.1 gives 0.3 (not 0.1 + 2 × 0.1 = 0.30000000000000004) and 115deg:125deg:5deg
+    gives exactly the float of "120deg"."""
+    for token in tokens:
+        _number(token, target, source)  # units, dimension and finiteness checked as for single values
+    (start, unit_a), (stop, unit_b), (step, unit_c) = (_split_token(t, target, source) for t in tokens)
+    if not unit_a == unit_b == unit_c:
+        raise _refuse(source, "START, STOP and STEP must be written in the same unit (or all plain numbers "
+                              "in the stored unit)")
+    if target.integer:
+        for label, v in (("START", start), ("STOP", stop), ("STEP", step)):
+            if v != v.to_integral_value():
+                raise _refuse(source, f"{target.name} is an integer parameter: {label} = {v} is not an integer")
+    if step <= 0:
+        raise _refuse(source, f"STEP must be > 0 (got {tokens[2].strip()})")
+    if stop < start:
+        raise _refuse(source, f"empty range: STOP ({tokens[1].strip()}) is below START ({tokens[0].strip()})")
+    count = int((stop - start) // step) + 1  # exact in decimal: STOP is included when it lands on the grid
+    if count > MAX_VALUES:
+        raise _refuse(source, f"{count} values: at most {MAX_VALUES} per variation")
+    values = [_number(f"{start + k * step}{unit_a}", target, source) for k in range(count)]
+    if len(set(values)) != len(values):
+        raise _refuse(source, "STEP is too small for these values: neighbours round to the same number")
+    return values
+
+
+def parse_variation(text: str, params: DrivetrainParameters) -> Variation:
+    """Parse one ``--vary`` text ``NAME=START:STOP:STEP`` or ``NAME=V1,V2,...`` against ``params``.
+
+    Values may carry units of the parameter's dimension (``10mm:30mm:5mm``); plain numbers are in the
+    stored unit. Raises ParameterError("--vary", text, rule) for bad syntax, unknown or non-numeric
+    names and empty ranges.
+    """
+    if not isinstance(text, str) or "=" not in text:
+        raise _refuse(str(text), "expected NAME=START:STOP:STEP or NAME=V1,V2,... (e.g. load=0.2:1.0:0.2)")
+    name, spec = text.split("=", 1)
+    if not name.strip():
+        raise _refuse(text, "the NAME before '=' is missing")
+    return _variation(name, spec, params, text)
+
+
+def _variation(name: str, spec: str | Iterable[Any], params: DrivetrainParameters, source: str) -> Variation:
+    target = _resolve(name, params, source)
+    if isinstance(spec, str):
+        spec = spec.strip()
+        if not spec:
+            raise _refuse(source, "no values after '='")
+        if ":" in spec:
+            pieces = spec.split(":")
+            if len(pieces) != 3:
+                raise _refuse(source, f"a range is START:STOP:STEP (three numbers), got {len(pieces)} part(s)")
+            values = _range(pieces, target, source)
+        else:
+            values = [_number(token, target, source) for token in spec.split(",")]
+    else:
+        values = []
+        for item in spec:
+            if isinstance(item, str):
+                values.append(_number(item, target, source))
+            elif isinstance(item, bool) or not isinstance(item, numbers.Real):  # numpy numbers too
+                raise _refuse(source, f"{item!r} is not a number")
+            elif not math.isfinite(item):
+                raise _refuse(source, f"{item!r} is not finite")
+            else:
+                values.append(item)
+        if not values:
+            raise _refuse(source, "no values")
+    if target.integer:
+        for v in values:
+            if v != int(v):
+                raise _refuse(source, f"{target.name} is an integer parameter: {v!r} is not an integer")
+        values = [int(v) for v in values]
+    else:
+        values = [float(v) for v in values]
+    if len(set(values)) != len(values):
+        raise _refuse(source, "a value is given twice")
+    unit = "" if target.unit is None else target.unit
+    return Variation(target.name, tuple(values), unit, source)
+
+
+# what sweep() accepts as variations: {"load": "0.2:1:0.2", "x": [1, 2]}, ["load=0.2:1:0.2"], Variation(s)
+VariationsLike = typing.Union[Mapping[str, typing.Union[str, Sequence[Any]]], Sequence[typing.Union[str, "Variation"]],
+                              str, "Variation"]
+
+
+def parse_variations(variations: VariationsLike, params: DrivetrainParameters) -> list[Variation]:
+    """Normalise what :func:`sweep` accepts into checked :class:`Variation` objects.
+
+    variations : ``{"load": "0.2:1:0.2", "gearbox.mesh.damping_ratio": [0.05, 0.1]}`` (a range text or a
+        list of values, numbers in stored units or strings with units), or a list of ``--vary`` texts
+        ``["load=0.2:1:0.2", ...]``, or :class:`Variation` objects (re-checked against ``params``)
+    """
+    if isinstance(variations, (str, Variation)):
+        variations = [variations]
+    items: list[Variation] = []
+    if isinstance(variations, Mapping):
+        for name, spec in variations.items():
+            source = f"{name}={spec if isinstance(spec, str) else ','.join(map(str, spec))}"
+            items.append(_variation(str(name), spec, params, source))
+    else:
+        for item in variations:
+            if isinstance(item, Variation):
+                items.append(_variation(item.name, item.values, params, item.source or item.name))
+            else:
+                items.append(parse_variation(item, params))
+    if not items:
+        raise ParameterError("--vary", "(none)", "give at least one variation NAME=START:STOP:STEP")
+    seen: dict[str, str] = {}
+    for v in items:
+        if v.name in seen:
+            raise _refuse(v.source, f"{v.name} is varied twice (also by {seen[v.name]!r}); give its values once")
+        seen[v.name] = v.source
+    if "gearbox.number_of_planets" in seen and any(n.startswith("gearbox.planet_angles") for n in seen):
+        raise _refuse(seen["gearbox.number_of_planets"], "gearbox.number_of_planets replaces planet_angles: "
+                                                         "vary one or the other")
+    total = math.prod(len(v.values) for v in items)
+    if total > MAX_CASES:
+        raise ParameterError("--vary", " ".join(v.source for v in items),
+                             f"the grid has {total} cases: at most {MAX_CASES}")
+    return items
+
+
+# ------------------------------------------------------------------------------------------ cases
+@dataclass(frozen=True)
+class SweepCase(Case):
+    """A :class:`~coupling.study.Case` of a sweep: also its grid values, its fingerprint (a hash of its
+    parameters and protocol, so --resume never keeps a case made from other inputs) and what to write."""
+
+    values: tuple[tuple[str, float | int], ...] = ()
+    fingerprint: str = ""
+    outputs: str = "full"
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One grid point: its name, values, and the case to run, or why none could be built."""
+
+    name: str
+    values: dict[str, float | int]
+    case: SweepCase | None
+    error: str = ""
+
+
+def _format_value(value: float | int) -> str:
+    return str(value) if isinstance(value, int) else repr(float(value))
+
+
+def case_name(values: Mapping[str, float | int]) -> str:
+    """The stable directory name of a grid point, from its values in name order:
+    ``gearbox.mesh.damping_ratio=0.07__load=0.5``."""
+    # sorted: the name must not depend on the order of the --vary options, or --resume would miss cases
+    text = "__".join(f"{name}={_format_value(values[name])}" for name in sorted(values))
+    text = text.replace("[", "_").replace("]", "")
+    text = re.sub(r"[^A-Za-z0-9._=+-]", "_", text)
+    if len(text) > 180:  # file systems stop at 255 bytes; keep a readable head and make it unique
+        text = text[:160] + "-" + hashlib.sha1(text.encode()).hexdigest()[:12]
+    return text
+
+
+def fingerprint(params: DrivetrainParameters, protocol: RunProtocol) -> str:
+    """A hash of everything a run's numbers depend on: the parameters (as TOML) and the protocol."""
+    # provenance is left out: the same drive train read from a renamed file is the same case
+    physics = dataclasses.replace(params, name="", citation="", assumed=(), notes=())
+    text = dump_config(physics) + json.dumps(dataclasses.asdict(protocol), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _set_path(data: dict, target: _Target, value: float | int) -> None:
+    if target.name == "gearbox.number_of_planets":
+        data["gearbox"].pop("planet_angles", None)
+        data["gearbox"]["number_of_planets"] = value
+        return
+    node: Any = data
+    for depth, (key, index) in enumerate(target.parts):
+        last = depth == len(target.parts) - 1
+        if last and index is None:
+            node[key] = value
+        elif last:
+            node[key][index] = value
+        else:
+            node = node[key] if index is None else node[key][index]
+
+
+def plan_sweep(params: DrivetrainParameters, variations: VariationsLike, protocol: RunProtocol | None = None,
+               outputs: str = "full") -> list[SweepPoint]:
+    """The grid points of a sweep, in grid order, each with its case built and checked (or its error).
+
+    Nothing runs: use it to see a grid before spending time on it.
+    """
+    protocol = protocol or RunProtocol()
+    if outputs not in OUTPUT_MODES:
+        raise ParameterError("--outputs", outputs, "must be one of " + ", ".join(OUTPUT_MODES))
+    checked = parse_variations(variations, params)
+    targets = {v.name: _resolve(v.name, params, v.source) for v in checked}
+    base = tomllib.loads(dump_config(params))
+    points: list[SweepPoint] = []
+    for combination in itertools.product(*(v.values for v in checked)):
+        values = {v.name: value for v, value in zip(checked, combination)}
+        name = case_name(values)
+        try:
+            data = copy.deepcopy(base)
+            protocol_changes: dict[str, Any] = {}
+            for v_name, value in values.items():
+                target = targets[v_name]
+                if target.protocol:
+                    protocol_changes[v_name] = value
+                else:
+                    _set_path(data, target, value)
+            case_params = from_dict(data) if len(protocol_changes) < len(values) else params
+            case_protocol = dataclasses.replace(protocol, **protocol_changes)
+        except ParameterError as error:
+            points.append(SweepPoint(name, values, None, str(error)))
+            continue
+        case = SweepCase(name, case_params, case_protocol, tuple(values.items()),
+                         fingerprint(case_params, case_protocol), outputs)
+        points.append(SweepPoint(name, values, case))
+    names = [p.name for p in points]
+    if len(set(names)) != len(names):  # pragma: no cover - values are distinct, so names are
+        raise ParameterError("--vary", names, "two grid points got the same case name")
+    return points
+
+
+# ------------------------------------------------------------------------------------------ one case
+def _write_text(path: Path, text: str) -> Path:
+    return write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def _write_json(path: Path, obj: Any) -> Path:
+    return _write_text(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any):
+    if hasattr(obj, "item"):  # numpy scalars
+        return obj.item()
+    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
+
+
+def _finish(directory: Path, name: str, values: Mapping[str, Any], case_fingerprint: str, ok: bool, error: str,
+            summary: dict) -> None:
+    """Write a case's error file and, last, its marker: from then on the case is over."""
+    if not ok:
+        _write_text(directory / ERROR_FILE, error.rstrip() + "\n")
+    _write_json(directory / MARKER, {"name": name, "status": "ok" if ok else "failed", "values": dict(values),
+                                     "fingerprint": case_fingerprint, "error": error, "summary": summary,
+                                     "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+
+
+def _start(directory: Path) -> None:
+    # a stale marker must never vouch for outputs that are about to be rewritten
+    directory.mkdir(parents=True, exist_ok=True)
+    for stale in (MARKER, ERROR_FILE):
+        (directory / stale).unlink(missing_ok=True)
+
+
+def run_sweep_case(case: SweepCase, out: str, write_outputs: bool = True) -> CaseOutcome:
+    """Run one sweep case in a worker and write its directory ``out/<case.name>``, marker last.
+
+    The ``runner`` of :func:`coupling.study.run_cases`. ``case.outputs`` says what to write
+    (``write_outputs=False`` keeps only lines.csv). Never raises for a failing run (it is recorded), only
+    when the directory cannot be written.
+    """
+    from .outputs import write_run_outputs
+    from .run import RunDiverged, run_drivetrain, run_summary
+    directory = Path(out) / case.name
+    _start(directory)
+    _write_text(directory / PARAMETERS_FILE, dump_config(case.params))
+    try:
+        result = run_drivetrain(case.params, case.protocol)
+        if case.outputs == "full" and write_outputs:
+            write_run_outputs(result, directory, case.params)
+        else:
+            if case.outputs == "data":
+                result.save(directory / "run.npz")
+            result.lines_to_csv(directory / "lines.csv")
+        summary = run_summary(result)
+        summary["characteristic_frequencies_hz"] = result.metadata["characteristic_frequencies_hz"]
+        summary["protocol"] = result.metadata["protocol"]
+        outcome = CaseOutcome(case.name, True, summary, directory=str(directory))
+    except (ParameterError, RunDiverged) as error:
+        outcome = CaseOutcome(case.name, False, error=str(error), directory=str(directory))
+    except Exception as error:  # a sweep keeps going; the case says what broke
+        outcome = CaseOutcome(case.name, False, error=f"{type(error).__name__}: {error}\n{traceback.format_exc()}",
+                              directory=str(directory))
+    _finish(directory, case.name, dict(case.values), case.fingerprint, outcome.ok, outcome.error, outcome.summary)
+    return outcome
+
+
+def read_case_marker(directory: str | os.PathLike) -> dict | None:
+    """A case directory's ``summary.json`` as a dict, or None if the case has not ended (or the file is
+    unreadable)."""
+    try:
+        return json.loads((Path(directory) / MARKER).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+# ------------------------------------------------------------------------------------------ results
+BASE_COLUMNS = ("case", "status", "error", "mean_speed_sun_rpm", "mean_speed_carrier_rpm", "mean_torque_Nm",
+                "wall_s")
+
+
+@dataclass
+class SweepResult:
+    """What a sweep left.
+
+    out : the output directory;  variations : what was varied
+    points : the grid points in grid order (values and the case or its build error)
+    outcomes : one :class:`~coupling.study.CaseOutcome` per point, same order (failed ones carry the error)
+    executed : names of the cases run by this call;  resumed : names kept from an earlier call (--resume)
+    """
+
+    out: Path
+    variations: list[Variation]
+    points: list[SweepPoint]
+    outcomes: list[CaseOutcome]
+    executed: list[str] = field(default_factory=list)
+    resumed: list[str] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[CaseOutcome]:
+        """The outcomes of the cases that failed (their ``error`` says why)."""
+        return [o for o in self.outcomes if not o.ok]
+
+    @property
+    def ok(self) -> bool:
+        """True when every case ran."""
+        return not self.failed
+
+    @property
+    def line_columns(self) -> list[str]:
+        """``SIGNAL:LINE:level_db`` and ``SIGNAL:LINE:above_floor_db`` of every line any case found."""
+        names: list[str] = []
+        for o in self.outcomes:
+            for line in o.summary.get("lines", []):
+                for quantity in ("level_db", "above_floor_db"):
+                    column = f"{line['signal']}:{line['name']}:{quantity}"
+                    if column not in names:
+                        names.append(column)
+        return names
+
+    @property
+    def columns(self) -> list[str]:
+        """The summary table's columns: case, the varied names, status, error, mean speeds [rpm] and
+        torque [N·m], wall time [s], then the line columns (levels in dB)."""
+        return ["case", *(v.name for v in self.variations), *BASE_COLUMNS[1:], *self.line_columns]
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """One dict per case (keys: :attr:`columns`; None where a failed case has no number)."""
+        line_columns = self.line_columns
+        table = []
+        for point, outcome in zip(self.points, self.outcomes):
+            s = outcome.summary
+            row: dict[str, Any] = {"case": point.name, **point.values, "status": "ok" if outcome.ok else "failed",
+                                   "error": outcome.error.strip().splitlines()[0] if outcome.error.strip() else "",
+                                   "mean_speed_sun_rpm": s.get("mean_speed_sun_rpm"),
+                                   "mean_speed_carrier_rpm": s.get("mean_speed_carrier_rpm"),
+                                   "mean_torque_Nm": s.get("mean_torque_Nm"), "wall_s": s.get("wall_s")}
+            row.update(dict.fromkeys(line_columns))
+            for line in s.get("lines", []):
+                for quantity in ("level_db", "above_floor_db"):
+                    row[f"{line['signal']}:{line['name']}:{quantity}"] = line[quantity]
+            table.append(row)
+        return table
+
+    def column(self, name: str) -> list[Any]:
+        """One column of :attr:`rows` (e.g. ``"load"``, ``"torque:f_m:level_db"``), in grid order."""
+        if name not in self.columns:
+            raise KeyError(f"no column {name!r}; columns: {', '.join(self.columns)}")
+        return [row[name] for row in self.rows]
+
+    def csv_text(self) -> str:
+        """The summary table as CSV text (numbers at full precision, empty where there is none)."""
+        buffer = io.StringIO()
+        writer = csv.DictWriter(buffer, fieldnames=self.columns, lineterminator="\n")
+        writer.writeheader()
+        for row in self.rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+        return buffer.getvalue()
+
+    def to_csv(self, path: str | os.PathLike | None = None) -> Path:
+        """Write the summary table (atomically) to ``path`` (default ``out/summary.csv``)."""
+        return _write_text(Path(path) if path is not None else self.out / SUMMARY_CSV, self.csv_text())
+
+    def report(self) -> str:
+        """A few lines for a terminal: counts, and each failed case with the first line of its error."""
+        counts = (f"{len(self.outcomes)} case(s): {len(self.outcomes) - len(self.failed)} ok, {len(self.failed)} "
+                  f"failed; {len(self.executed)} run now, {len(self.resumed)} kept from before (--resume)")
+        lines = [counts]
+        for o in self.failed:
+            first = o.error.strip().splitlines()[0] if o.error.strip() else "(no error text)"
+            lines.append(f"  FAILED {o.name}: {first}")
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------------------ the sweep
+def _import_distributed(address: str):
+    try:
+        import distributed
+    except ImportError:
+        raise ParameterError("--scheduler", address, "running on a Dask cluster needs dask.distributed, which "
+                                                     f"is not installed: {INSTALL_HINT}") from None
+    return distributed
+
+
+def _connect(address: str) -> Any:
+    """A ``dask.distributed.Client`` connected to the scheduler at ``address``."""
+    distributed = _import_distributed(address)
+    try:
+        return distributed.Client(address)
+    except (OSError, TimeoutError, ValueError, TypeError) as error:
+        raise ParameterError("--scheduler", address, f"cannot connect to the Dask scheduler: {error}") from None
+
+
+def _worker_check(probe: str) -> str:
+    """Runs on each Dask worker: '' if it sees the output directory, else why not."""
+    return "" if os.path.exists(probe) else f"does not see {probe}"
+
+
+def _check_cluster(client: Any, out: Path) -> None:
+    """Refuse a cluster whose workers cannot import gearsig or do not see ``out`` (they write there)."""
+    probe = out / f".gearsig_sweep_probe_{os.getpid()}"
+    probe.write_text("")
+    try:
+        try:
+            answers = client.run(_worker_check, str(probe))
+        except Exception as error:
+            raise ParameterError("--scheduler", str(getattr(getattr(client, "scheduler", None), "address", client)),
+                                 f"the Dask workers cannot run gearsig ({type(error).__name__}: {error}); "
+                                 f"install gearsig on every worker") from None
+    finally:
+        probe.unlink(missing_ok=True)
+    blind = {worker: why for worker, why in answers.items() if why}
+    if blind:
+        raise ParameterError("--out", str(out), "is not visible to the Dask workers at the same path ("
+                             + "; ".join(f"{w} {why}" for w, why in blind.items()) + "): they write each "
+                             "case's files there, so it must be on a file system they share with this machine")
+
+
+def sweep(params: DrivetrainParameters, variations: VariationsLike, *, out: str | os.PathLike,
+          protocol: RunProtocol | None = None, workers: int | None = None, client: Any = None,
+          resume: bool = False, outputs: str = "full",
+          on_done: Callable[[CaseOutcome, int, int], None] | None = None) -> SweepResult:
+    """Run a parameter sweep and write it into ``out`` (layout in the module doc); returns its result.
+
+    params : the drive train every case starts from
+    variations : what to vary (see :func:`parse_variations`): ``{"load": "0.2:1:0.2"}`` or
+        ``["load=0.2:1:0.2", "generator.rotor_resistance=0.15:0.19:0.02"]``; several make a grid
+    protocol : the base run protocol (protocol fields in ``variations`` replace its values)
+    workers : local worker processes (default 1: in this process); not with ``client``
+    client : a ``dask.distributed.Client`` (or a scheduler address ``"tcp://HOST:PORT"``, connected and
+        closed here): the cases run on its cluster. Its workers need gearsig installed and must see
+        ``out`` at the same path (checked before anything runs)
+    resume : keep the cases that an earlier sweep into ``out`` finished (ok, same inputs); run the rest
+    outputs : per case, 'full' (run.npz, lines.csv and the plots, as ``gearsig run``), 'data' (run.npz
+        and lines.csv) or 'lines' (lines.csv only: a few kB per case instead of ~4 MB per simulated second)
+    on_done : called in this process as ``on_done(outcome, done, total)`` when each case to run ends
+
+    An impossible case (it cannot be built, or its run fails) is recorded as failed; the sweep goes on.
+    ``out/summary.csv`` is written at the end. Raises ParameterError for bad variations or options, and
+    when ``resume`` finds a finished case that was made from other parameters or protocol.
+    """
+    protocol = protocol or RunProtocol()
+    if client is not None and workers is not None:
+        raise ParameterError("--workers", workers, "the cluster's workers run the cases: give workers (a local "
+                                                   "pool) or a Dask client/scheduler, not both")
+    workers = 1 if workers is None else workers
+    if client is None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError("--workers", workers, "must be an integer >= 1")
+    checked = parse_variations(variations, params)
+    points = plan_sweep(params, checked, protocol, outputs)
+    out = Path(out).resolve()  # Dask workers have their own working directory
+    cases_dir = out / CASES_DIR
+    cases_dir.mkdir(parents=True, exist_ok=True)
+    kept = _finished_cases(points, cases_dir) if resume else {}
+    to_run = [p.case for p in points if p.case is not None and p.name not in kept]
+    own_client = None
+    if isinstance(client, str):
+        own_client = client = _connect(client)
+    try:
+        # every refusal comes before anything is written: a bad scheduler or --out leaves DIR as it was
+        if client is not None:
+            _check_cluster(client, cases_dir)
+        elif workers > 1 and to_run:
+            from . import run as _  # noqa: F401  (imported once here, the forked workers inherit it: ~2 s each)
+        _write_json(out / MANIFEST, {"parameters_toml": dump_config(params),
+                                     "protocol": dataclasses.asdict(protocol),
+                                     "variations": [dataclasses.asdict(v) for v in checked], "outputs": outputs,
+                                     "cases": [p.name for p in points]})
+        outcomes: dict[str, CaseOutcome] = dict(kept)
+        for point in points:
+            if point.case is None:
+                directory = cases_dir / point.name
+                _start(directory)
+                _finish(directory, point.name, point.values, "", False, point.error, {})
+                outcomes[point.name] = CaseOutcome(point.name, False, error=point.error, directory=str(directory))
+        ran = run_cases(to_run, cases_dir, workers=workers, on_done=on_done, client=client, runner=run_sweep_case)
+    finally:
+        if own_client is not None:
+            own_client.close()
+    for outcome in ran:
+        if not outcome.directory:  # the worker died before the case could write anything
+            outcome.directory = str(cases_dir / outcome.name)
+        outcomes[outcome.name] = outcome
+    result = SweepResult(out, checked, points, [outcomes[p.name] for p in points],
+                         executed=[c.name for c in to_run],
+                         resumed=[p.name for p in points if p.name in kept])
+    result.to_csv()
+    return result
+
+
+def _finished_cases(points: list[SweepPoint], cases_dir: Path) -> dict[str, CaseOutcome]:
+    """The cases an earlier sweep finished with the same inputs; refuses a case made from other ones."""
+    kept: dict[str, CaseOutcome] = {}
+    for point in points:
+        if point.case is None:
+            continue
+        directory = cases_dir / point.name
+        marker = read_case_marker(directory)
+        if marker is None or marker.get("status") != "ok":
+            continue
+        if marker.get("fingerprint") != point.case.fingerprint:
+            raise ParameterError("--resume", str(directory),
+                                 "this finished case was run with other parameters or another protocol than the "
+                                 "sweep asks for now; resume with the same --preset/--config and protocol options, "
+                                 "or sweep into a new --out")
+        kept[point.name] = CaseOutcome(point.name, True, marker.get("summary", {}), directory=str(directory))
+    return kept
