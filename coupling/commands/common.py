@@ -27,3 +27,33 @@ def load_source(args: argparse.Namespace) -> DrivetrainParameters:
 def print_json(obj) -> None:
     json.dump(obj, sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def add_protocol_arguments(parser) -> None:
+    """The run-protocol options shared by ``gearsig run`` and ``gearsig sweep`` (read by
+    :func:`protocol_from_args`)."""
+    from ..protocol import RunProtocol
+    defaults = RunProtocol()
+    parser.add_argument("--load", type=float, default=defaults.load,
+                        help="carrier drive as a fraction of the rated 26 N m at the generator (default 1)")
+    parser.add_argument("--settle", type=float, default=defaults.settle_time, help="settling time [s] (default 1)")
+    parser.add_argument("--record", type=float, default=defaults.record_time, help="record time [s] (default 10)")
+    parser.add_argument("--stiffness", choices=("varying", "constant"), default="varying",
+                        help="mesh stiffness: the gearbox's waveform, or constant ε K_min (the paper's Fig. 7c)")
+    parser.add_argument("--step", type=float, default=defaults.step, help=f"solver step [s] (default {defaults.step:g})")
+    parser.add_argument("--sample-rate", type=float, default=defaults.sample_rate,
+                        help=f"output sampling rate [Hz] (default {defaults.sample_rate:g})")
+    parser.add_argument("--resolution", type=float, default=None,
+                        help="frequency resolution asked for [Hz] (default 1/record)")
+    parser.add_argument("--solver", choices=("generalized_alpha", "rk44"), default=defaults.solver)
+    parser.add_argument("--current-order", type=int, default=1,
+                        help="highest order of the eq. (36) stator-current sidebands in the line table")
+
+
+def protocol_from_args(args):
+    """The :class:`~coupling.protocol.RunProtocol` that the options of :func:`add_protocol_arguments` give."""
+    from ..protocol import RunProtocol
+    return RunProtocol(load=args.load, settle_time=args.settle, record_time=args.record, step=args.step,
+                       sample_rate=args.sample_rate, stiffness=args.stiffness, solver=args.solver,
+                       resolution=args.resolution if args.resolution else 1.0 / args.record,
+                       current_order=args.current_order)

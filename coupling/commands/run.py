@@ -7,8 +7,7 @@ from pathlib import Path
 
 from mbs_models.validation import ParameterError
 
-from ..protocol import RunProtocol
-from .common import add_source_arguments, load_source, print_json
+from .common import add_protocol_arguments, add_source_arguments, load_source, print_json, protocol_from_args
 
 
 def register(subparsers) -> None:
@@ -17,33 +16,12 @@ def register(subparsers) -> None:
         description="Run the drive train from the steady state of a load level and write the result file "
                     "(run.npz), the T_em and i_sa spectra (PNG), the i_sa time plot and the line table (CSV).")
     add_source_arguments(parser)
-    defaults = RunProtocol()
-    parser.add_argument("--load", type=float, default=defaults.load,
-                        help="carrier drive as a fraction of the rated 26 N m at the generator (default 1)")
-    parser.add_argument("--settle", type=float, default=defaults.settle_time, help="settling time [s] (default 1)")
-    parser.add_argument("--record", type=float, default=defaults.record_time, help="record time [s] (default 10)")
-    parser.add_argument("--stiffness", choices=("varying", "constant"), default="varying",
-                        help="mesh stiffness: the gearbox's waveform, or constant ε K_min (the paper's Fig. 7c)")
-    parser.add_argument("--step", type=float, default=defaults.step, help=f"solver step [s] (default {defaults.step:g})")
-    parser.add_argument("--sample-rate", type=float, default=defaults.sample_rate,
-                        help=f"output sampling rate [Hz] (default {defaults.sample_rate:g})")
-    parser.add_argument("--resolution", type=float, default=None,
-                        help="frequency resolution asked for [Hz] (default 1/record)")
-    parser.add_argument("--solver", choices=("generalized_alpha", "rk44"), default=defaults.solver)
-    parser.add_argument("--current-order", type=int, default=1,
-                        help="highest order of the eq. (36) stator-current sidebands in the line table")
+    add_protocol_arguments(parser)
     parser.add_argument("--out", metavar="DIR", default="gearsig_run", help="output directory (default gearsig_run)")
     parser.add_argument("--mat", action="store_true", help="also export the time series to MATLAB (run.mat)")
     parser.add_argument("--json", action="store_true", help="print one JSON object with the run's summary")
     parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     parser.set_defaults(func=run)
-
-
-def protocol_from_args(args) -> RunProtocol:
-    return RunProtocol(load=args.load, settle_time=args.settle, record_time=args.record, step=args.step,
-                       sample_rate=args.sample_rate, stiffness=args.stiffness, solver=args.solver,
-                       resolution=args.resolution if args.resolution else 1.0 / args.record,
-                       current_order=args.current_order)
 
 
 def prepare_output_directory(path: str) -> Path:

@@ -7,9 +7,8 @@ import time
 
 from mbs_models.validation import ParameterError
 
-from ..protocol import RunProtocol
-from .common import add_source_arguments, load_source
-from .run import prepare_output_directory, protocol_from_args
+from .common import add_protocol_arguments, add_source_arguments, load_source, protocol_from_args
+from .run import prepare_output_directory
 
 EPILOG = """\
 NAME is a protocol field (load, settle_time, record_time, step, ...) or any numeric parameter by its
@@ -57,24 +56,8 @@ def register(subparsers) -> None:
                              "run.npz and lines.csv, lines = lines.csv only (small)")
     parser.add_argument("--dry-run", action="store_true", help="list the cases (and those that cannot be built); run nothing")
     parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr (failures are still reported)")
-    protocol = parser.add_argument_group("base protocol (a --vary of a protocol field replaces its value)")
-    defaults = RunProtocol()
-    # the same options, names and meanings as ``gearsig run`` (protocol_from_args reads them)
-    protocol.add_argument("--load", type=float, default=defaults.load,
-                          help="carrier drive as a fraction of the rated 26 N m at the generator (default 1)")
-    protocol.add_argument("--settle", type=float, default=defaults.settle_time, help="settling time [s] (default 1)")
-    protocol.add_argument("--record", type=float, default=defaults.record_time, help="record time [s] (default 10)")
-    protocol.add_argument("--stiffness", choices=("varying", "constant"), default="varying",
-                          help="mesh stiffness: the gearbox's waveform, or constant ε K_min")
-    protocol.add_argument("--step", type=float, default=defaults.step,
-                          help=f"solver step [s] (default {defaults.step:g})")
-    protocol.add_argument("--sample-rate", type=float, default=defaults.sample_rate,
-                          help=f"output sampling rate [Hz] (default {defaults.sample_rate:g})")
-    protocol.add_argument("--resolution", type=float, default=None,
-                          help="frequency resolution asked for [Hz] (default 1/record)")
-    protocol.add_argument("--solver", choices=("generalized_alpha", "rk44"), default=defaults.solver)
-    protocol.add_argument("--current-order", type=int, default=1,
-                          help="highest order of the eq. (36) stator-current sidebands in the line table")
+    add_protocol_arguments(parser.add_argument_group(
+        "base protocol (a --vary of a protocol field replaces its value)"))
     parser.set_defaults(func=run)
 
 
