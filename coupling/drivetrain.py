@@ -19,7 +19,7 @@ import exudyn.itemInterface as eii
 from electrical.steady_state import SteadyState, initial_fluxes, speed_for_torque
 from mbs_models.kinematics import carrier_speed_from_sun
 from mbs_models.shaft import ShaftItems, add_shaft
-from mbs_models.stage import PlanetaryStageItems, add_planetary_stage
+from mbs_models.stage import PlanetaryStageItems, add_planetary_stage, add_sun_torque
 from mbs_models.validation import ParameterError
 
 from .describe import rated_carrier_torque
@@ -77,11 +77,19 @@ class DrivetrainItems:
     rotor_reference_speed: float  # Ω of the rotor coordinate's reference motion (0: absolute angle)
     shaft: ShaftItems | None = None
     rotor_sensors: tuple[int, int] | None = None  # angle and speed of a separate rotor
+    jacobian_per_step: bool = False  # the fast path is in use: the solver should update the Jacobian each step
 
 
 def mesh_waveform(params: DrivetrainParameters, protocol: RunProtocol) -> str:
     """The stiffness waveform a run uses: the gearbox's, or 'constant' (ε K_min) for ``stiffness='constant'``."""
     return "constant" if protocol.stiffness == "constant" else params.gearbox.mesh.waveform
+
+
+def uses_fast_path(protocol: RunProtocol, fidelity: str) -> bool:
+    """Whether ``protocol.solver_profile == 'fast'`` takes effect: the analytic mesh Jacobian exists for the
+    torsional stage only, and the 'matrix' flux equations hold the rotor angle over a step, which suits
+    the implicit solver (one evaluation per step) but not the four stages of RK44."""
+    return protocol.solver_profile == "fast" and fidelity == "torsional" and protocol.solver == "generalized_alpha"
 
 
 def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: RunProtocol,
@@ -100,11 +108,12 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
     carrier_speed = carrier_speed_from_sun(gb, start.speed)
     shaft = gb.output_shaft
     reference_motion = protocol.reference_motion and fidelity == "torsional"
+    fast = uses_fast_path(protocol, fidelity)
     stage = add_planetary_stage(mbs, gb, fidelity=fidelity,
                                 sun_extra_inertia=0.0 if shaft is not None else gen.rotor_inertia,
                                 initial_carrier_speed=carrier_speed, preload_carrier_torque=carrier_torque,
                                 waveform=mesh_waveform(params, protocol), mesh_sensors="none", node_sensors=True,
-                                reference_motion=reference_motion)
+                                reference_motion=reference_motion, analytic_jacobian=fast)
     sun_reference_speed = stage.reference_speeds[0] if stage.reference_speeds else 0.0
     rotor_node, rotor_marker, shaft_items = stage.node_sun, stage.marker_sun, None
     if shaft is not None:
@@ -112,8 +121,14 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
                                                                      shaft_torque, start.speed, reference_motion)
     rotor_angle = float(mbs.GetNodeParameter(rotor_node, "initialCoordinates")[0])
     fluxes = initial_fluxes(gen, grid, start, rotor_angle=rotor_angle)
+    # The fast path applies T_em in the mesh connector's call, which acts on the sun anyway; a rotor
+    # behind a shaft is not one of its nodes, so it keeps the LoadCoordinate.
+    fuse = fast and shaft is None
     generator = add_generator(mbs, gen, grid, rotor_node, 0, initial_fluxes=fluxes, time_step=protocol.step,
-                              sensors=False, rotor_reference_speed=sun_reference_speed)
+                              sensors=False, rotor_reference_speed=sun_reference_speed, torque_load=not fuse,
+                              flux_equations="matrix" if fast else "user_function")
+    if fuse:
+        add_sun_torque(mbs, stage, generator.torque)
     drive_load = drive.add_to(mbs, stage.marker_carrier)
     friction = None
     if gen.friction > 0.0:
@@ -136,7 +151,7 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
     return DrivetrainItems(stage=stage, generator=generator, drive_load=drive_load, flux_sensor=flux_sensor,
                            friction_connector=friction, start=start, carrier_torque=carrier_torque,
                            rotor_node=rotor_node, rotor_reference_speed=sun_reference_speed, shaft=shaft_items,
-                           rotor_sensors=rotor_sensors)
+                           rotor_sensors=rotor_sensors, jacobian_per_step=fast)
 
 
 def _add_generator_rotor(mbs, stage: PlanetaryStageItems, inertia: float, shaft, shaft_torque: float,

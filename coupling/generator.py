@@ -15,6 +15,7 @@ weak for this machine: modified Newton converges in a few iterations).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -23,12 +24,13 @@ import exudyn.itemInterface as eii
 import numpy as np
 
 from electrical.grid import voltage_function
-from electrical.machine import MachineKernel, check_positive_definite
+from electrical.machine import MachineKernel, check_positive_definite, inverse_inductance_parts
 from electrical.parameters import GeneratorParameters, GridParameters
-from mbs_models.validation import ParameterError, require_finite
+from mbs_models.validation import ParameterError, require_choice, require_finite
 
 _COORDS = exu.OutputVariableType.Coordinates
 _COORDS_T = exu.OutputVariableType.Coordinates_t
+FLUX_EQUATIONS = ("user_function", "matrix")
 STEPS_PER_PERIOD_MIN = 20   # fewer steps per period of the fastest supply component cannot resolve the currents
 
 
@@ -39,7 +41,8 @@ class GeneratorItems:
     flux_node : NodeGenericODE1 of [ψ_sa, ψ_sb, ψ_sc, ψ_ra, ψ_rb, ψ_rc] [Wb]
     flux_object : ObjectGenericODE1 carrying eq. (6)
     rotor_marker : MarkerNodeCoordinate on the rotor coordinate
-    torque_load : LoadCoordinate applying T_em [N·m] to the rotor coordinate
+    torque_load : LoadCoordinate applying T_em [N·m] to the rotor coordinate; None when the caller
+        applies :attr:`torque` itself (``add_generator(..., torque_load=False)``)
     current_sensor : SensorUserFunction, [i_sa, i_sb, i_sc, i_ra, i_rb, i_rc] [A]
     torque_sensor : SensorUserFunction, [T_em] [N·m], > 0 motoring
     power_sensor : SensorUserFunction, [p_grid, p_mech, p_cu] [W]: p_grid = −Σ v_k i_sk is the
@@ -49,18 +52,25 @@ class GeneratorItems:
     rotor_node, rotor_coordinate : the rotor coordinate the machine acts on
     flux_rates : f(t, θ_mech, ψ) -> dψ/dt, the model behind ``flux_object`` (used by
         :func:`initialize_flux_rates`)
+    torque : f(t, q) -> T_em [N·m] at time t [s] for the rotor coordinate value q [rad] (the deviation
+        when a reference speed is set), with the fluxes of the solver's current iterate: what the
+        LoadCoordinate applies, for a caller that adds it inside its own force function
+    pre_step : f(mbs, t) to call from the PreStepUserFunction with ``flux_equations='matrix'`` (it sets
+        the flux equations' matrix and voltage for the step that ends at t [s]); None otherwise
     """
 
     flux_node: int
     flux_object: int
     rotor_marker: int
-    torque_load: int
+    torque_load: int | None
     current_sensor: int | None
     torque_sensor: int | None
     power_sensor: int | None
     rotor_node: int
     rotor_coordinate: int
     flux_rates: Callable = field(default=None, repr=False, compare=False)
+    torque: Callable = field(default=None, repr=False, compare=False)
+    pre_step: Callable | None = field(default=None, repr=False, compare=False)
 
 
 def check_time_step(generator: GeneratorParameters, grid: GridParameters, time_step: float,
@@ -81,7 +91,8 @@ def check_time_step(generator: GeneratorParameters, grid: GridParameters, time_s
 def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: GridParameters, rotor_node: int,
                   rotor_coordinate: int = 0, initial_fluxes=None, time_step: float | None = None,
                   sensors: bool = True, name: str = "generator",
-                  rotor_reference_speed: float = 0.0) -> GeneratorItems:
+                  rotor_reference_speed: float = 0.0, torque_load: bool = True,
+                  flux_equations: str = "user_function") -> GeneratorItems:
     """Add the abc-frame induction machine of SPEC.md section 4 to ``mbs``, acting on a rotor coordinate.
 
     Parameters
@@ -97,12 +108,31 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
     sensors : add the current, torque and power sensors (storeInternal, no files)
     rotor_reference_speed : Ω [rad/s] when the rotor coordinate holds the deviation q from a rigid
         motion (as a stage built with ``reference_motion=True`` does): θ_mech = q + Ω t, speed q̇ + Ω
+    torque_load : add the LoadCoordinate that applies T_em; False when the caller applies
+        :attr:`GeneratorItems.torque` inside a force function of its own
+    flux_equations : how eq. (6) reaches the solver.
+        'user_function' (default): the ObjectGenericODE1's Python rhs user function evaluates
+        v(t) − R L(θ)⁻¹ψ with the rotor angle of the current Newton iterate. The readable path, and the one
+        to copy for another electrical model. Exudyn differentiates it numerically: about ten Python
+        calls per step with a Jacobian per step.
+        'matrix': the same equation written as dψ/dt = A(θ) ψ + b(t), A = −R L(θ)⁻¹ from
+        :func:`electrical.machine.inverse_inductance_parts` and b = [v_s(t), 0, 0, 0], held in the object's
+        systemMatrix and rhsVector, which :attr:`GeneratorItems.pre_step` sets for the end of each step
+        (t [s] of Exudyn's pre-step function) at the rotor angle extrapolated from the start of the step,
+        θ(t_n) + h θ̇(t_n). No Python call inside Newton; the angle's error is h²θ̈/2 (≈ 1e-10 rad in the
+        paper's case), far below what the line table resolves (tests/test_generator_exudyn.py compares
+        both). Needs ``time_step``, and the caller must call ``pre_step(mbs, t)`` from its
+        PreStepUserFunction.
 
     The rotor's inertia and friction are *not* added: they belong to the user's body.
     After ``mbs.Assemble()``, call :func:`initialize_flux_rates` before an implicit solve
     (see there why).
     """
     check_positive_definite(generator)
+    require_choice("flux_equations", flux_equations, FLUX_EQUATIONS)
+    if flux_equations == "matrix" and time_step is None:
+        raise ParameterError("time_step", None, "flux_equations = 'matrix' extrapolates the rotor angle over "
+                                                "one step, so it needs the solver step")
     if time_step is not None:
         check_time_step(generator, grid, time_step)
     if isinstance(rotor_node, bool) or not isinstance(rotor_node, (int, exu.NodeIndex)):
@@ -159,12 +189,37 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         va, vb, vc = voltage(t)
         return [va - rs * isa, vb - rs * isb, vc - rs * isc, -rr * ira, -rr * irb, -rr * irc]
 
-    flux_object = int(mbs.AddObject(eii.ObjectGenericODE1(
-        name=f"{name}_flux_equations", nodeNumbers=[flux_node], rhsUserFunction=flux_rhs)))
+    pre_step = None
+    if flux_equations == "user_function":
+        flux_object = int(mbs.AddObject(eii.ObjectGenericODE1(
+            name=f"{name}_flux_equations", nodeNumbers=[flux_node], rhsUserFunction=flux_rhs)))
+    else:
+        g0, gc, gs = inverse_inductance_parts(generator)
+        resistance = np.repeat([rs, rr], 3)[:, None]
+        a0, ac, a_s = -resistance * g0, -resistance * gc, -resistance * gs
+        cos, sin = math.cos, math.sin
+        h = float(time_step)
+        theta_start = pole_pairs * (float(reference[rc]) + float(np.atleast_1d(
+            mbs.GetNodeParameter(rotor_node, "initialCoordinates"))[rc]))
+
+        def rhs_vector(t: float) -> list[float]:
+            va, vb, vc = voltage(t)
+            return [va, vb, vc, 0.0, 0.0, 0.0]
+
+        flux_object = int(mbs.AddObject(eii.ObjectGenericODE1(
+            name=f"{name}_flux_equations", nodeNumbers=[flux_node],
+            systemMatrix=a0 + cos(theta_start) * ac + sin(theta_start) * a_s, rhsVector=rhs_vector(0.0))))
+        set_parameter = mbs.SetObjectParameter
+
+        def pre_step(mbs_, t: float) -> None:
+            # Called with the state at the start of the step and t its end: extrapolate the angle to t.
+            theta = rotor_angle(t - h) + pole_pairs * h * (rotor_speed())
+            set_parameter(flux_object, "systemMatrix", a0 + cos(theta) * ac + sin(theta) * a_s)
+            set_parameter(flux_object, "rhsVector", rhs_vector(t))
 
     rotor_marker = int(mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=rotor_node, coordinate=rc)))
 
-    def torque_load(mbs_, t, load):
+    def torque_load_function(mbs_, t, load):
         theta = rotor_angle(t)
         # tolist(): GetNodeOutput gives a numpy array, and arithmetic on numpy scalars is ~4x slower
         # than on floats (kernel.currents: 6.1 vs 1.7 µs).
@@ -173,8 +228,15 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         # same two reads (≈ 4 µs) that dominate this function; the torque itself costs 0.5 µs.
         return k_torque(theta, psa, psb, psc, pra, prb, prc)
 
-    load = int(mbs.AddLoad(eii.LoadCoordinate(name=f"{name}_torque", markerNumber=rotor_marker,
-                                                loadUserFunction=torque_load)))
+    load = None
+    if torque_load:
+        load = int(mbs.AddLoad(eii.LoadCoordinate(name=f"{name}_torque", markerNumber=rotor_marker,
+                                                    loadUserFunction=torque_load_function)))
+
+    def torque(t: float, q: float) -> float:
+        # q is the caller's current iterate of the rotor coordinate: no read of the rotor node needed
+        psa, psb, psc, pra, prb, prc = node_output(flux_node, _COORDS).tolist()
+        return k_torque(theta_ref + pole_pairs * q + p_omega_ref * t, psa, psb, psc, pra, prb, prc)
 
     current_sensor = torque_sensor = power_sensor = None
     if sensors:
@@ -212,7 +274,7 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
     return GeneratorItems(flux_node=flux_node, flux_object=flux_object, rotor_marker=rotor_marker,
                           torque_load=load, current_sensor=current_sensor, torque_sensor=torque_sensor,
                           power_sensor=power_sensor, rotor_node=rotor_node, rotor_coordinate=rc,
-                          flux_rates=flux_rates)
+                          flux_rates=flux_rates, torque=torque, pre_step=pre_step)
 
 
 def initialize_flux_rates(mbs: exu.MainSystem, items: GeneratorItems, start_time: float = 0.0) -> None:

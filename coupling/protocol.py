@@ -13,6 +13,7 @@ from mbs_models.validation import ParameterError, require_choice, require_finite
 
 SOLVERS = ("generalized_alpha", "rk44")
 STIFFNESS_CHOICES = ("varying", "constant")
+SOLVER_PROFILES = ("fast", "reference")
 
 
 @dataclass(frozen=True)
@@ -25,7 +26,8 @@ class RunProtocol:
     record_time : recorded time [s]; its inverse is the frequency resolution
     sample_rate : output sampling rate [Hz]; the solver's samples are low-pass filtered and
         decimated to it, so nothing above its Nyquist frequency folds back
-    step : solver time step [s]
+    step : solver time step [s]; 4e-5 s (default) is the largest whose rate is the 25 kHz output rate, and
+        its line table is within 0.05 dB of 1e-5 s on the paper's full-load case (README)
     solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
     spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency
     newton_absolute_tolerance : absolute Newton tolerance; None = 1e-8 with the reference motion, 1e-4
@@ -38,13 +40,22 @@ class RunProtocol:
     resolution : the frequency resolution asked for [Hz]; the record must be at least 1/resolution
     search_hz : half-width of the window in which each line is searched [Hz]
     current_order : highest order |n| + |p| + |q| of the eq. (36) sidebands in the line table
+    solver_profile : 'fast' (default) or 'reference'. 'reference': each model part in its own Python
+        user function (the flux equations' rhs, T_em as a LoadCoordinate, the meshes), numerical
+        Jacobians, modified Newton: the readable path to copy and extend. 'fast': the same equations,
+        arranged for speed: T_em applied inside the mesh connector's call, the connector's analytic
+        Jacobian, a Jacobian every step (two Newton iterations per step instead of five), and the flux
+        equations as a matrix set once per step (``add_generator(flux_equations='matrix')``). Its line
+        table equals the reference path's within 0.05 dB (tests/test_drivetrain.py; README). It takes
+        effect with the torsional stage and the generalized-alpha solver; otherwise the run uses the
+        reference path. With an output shaft the generator torque keeps its LoadCoordinate
     """
 
     load: float = 1.0
     settle_time: float = 1.0
     record_time: float = 10.0
     sample_rate: float = 25000.0
-    step: float = 2e-5
+    step: float = 4e-5
     solver: str = "generalized_alpha"
     spectral_radius: float = 0.6
     newton_absolute_tolerance: float | None = None
@@ -53,6 +64,7 @@ class RunProtocol:
     resolution: float = 0.1
     search_hz: float = 0.3
     current_order: int = 1
+    solver_profile: str = "fast"
 
     UNITS: ClassVar[dict[str, str]] = {"settle_time": "s", "record_time": "s", "sample_rate": "Hz", "step": "s",
                                        "resolution": "Hz", "search_hz": "Hz"}
@@ -74,6 +86,7 @@ class RunProtocol:
         if self.newton_absolute_tolerance is not None:
             require_positive("newton_absolute_tolerance", self.newton_absolute_tolerance)
         require_choice("stiffness", self.stiffness, STIFFNESS_CHOICES)
+        require_choice("solver_profile", self.solver_profile, SOLVER_PROFILES)
         require_positive("resolution", self.resolution)
         if self.record_time * self.resolution < 1.0 - 1e-9:
             raise ParameterError("record_time", self.record_time,

@@ -38,6 +38,14 @@ from .spectra import Spectrum, amplitude_spectrum, current_line_frequencies, lin
 
 __version__ = "0.1.0"
 
+# Steps per period of the highest mesh-stiffness harmonic that check_time_step demands. Measured on the
+# paper's full-load case (reference-motion formulation, converged Newton; README "Step and sampling
+# rate"): every line of the table stayed within 0.05 dB of a 1e-5 s reference at 4e-5 s (4.2 steps per
+# period of 10 f_m) and at 5e-5 s (3.4 steps); the lines lie at or below 3 f_m, where even 5e-5 s leaves
+# 11 steps per period. 4 keeps a margin and admits 4e-5 s, the largest step whose rate (25 kHz) is the
+# output rate itself.
+STEPS_PER_HARMONIC_PERIOD = 4.0
+
 SERIES_UNITS = {"T_em": "N m", "i_s": "A", "i_r": "A", "v_s": "V", "theta": "rad", "omega": "rad/s",
                 "delta": "m", "F": "N"}
 
@@ -79,12 +87,15 @@ class _Watchdog:
     and stops the solver at once if not (so a diverged run ends where it diverged), and forwards to the
     progress display."""
 
-    def __init__(self, sun_node: int, flux_node: int, progress=None, every: int = 200):
+    def __init__(self, sun_node: int, flux_node: int, progress=None, every: int = 200, every_step=None):
         self.sun_node, self.flux_node, self.progress, self.every = sun_node, flux_node, progress, every
+        self.every_step = every_step    # f(mbs, t) that the model needs before each step (or None)
         self.count = 0
         self.failed_at: float | None = None
 
     def __call__(self, mbs, t: float) -> bool:
+        if self.every_step is not None:
+            self.every_step(mbs, t)
         self.count += 1
         if self.count % self.every == 0:
             speed = mbs.GetNodeOutput(self.sun_node, exu.OutputVariableType.Coordinates_t)
@@ -97,7 +108,7 @@ class _Watchdog:
         return True
 
 
-def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
+def simulation_settings(protocol: RunProtocol, jacobian_per_step: bool = False) -> exu.SimulationSettings:
     """Fixed-step, file-free, silent settings for a drive-train run.
 
     Newton's absolute tolerance is raised from the 1e-10 default (EXUDYN_NOTES: the mesh forces from
@@ -114,6 +125,13 @@ def simulation_settings(protocol: RunProtocol) -> exu.SimulationSettings:
     ss.timeIntegration.adaptiveStep = False
     ss.timeIntegration.newton.absoluteTolerance = protocol.newton_tolerance
     ss.timeIntegration.generalizedAlpha.spectralRadius = protocol.spectral_radius
+    if jacobian_per_step:
+        # The mesh stiffness changes within a few steps (10 harmonics of f_m), so a reused Jacobian goes
+        # stale and modified Newton needs 4 to 6 iterations per step; with the connector's analytic
+        # Jacobian a fresh one each step costs less than those iterations and converges in two. Measured
+        # (1 s, 4e-5 s): per step 1.53 s; Jacobian on contractivity 0.5/0.2/0.05: 2.24/2.01/1.95 s; full
+        # Newton 2.51 s.
+        ss.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = True
     ss.show.statistics = False
     return ss
 
@@ -189,12 +207,13 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     current_lines = current_line_frequencies(freqs_start, params.grid.frequency, protocol.current_order)
     protocol.check_lines(max(list(torque_lines.values()) + list(current_lines.values())))
     check_time_step(params.gearbox, protocol.step, carrier_speed_from_sun(params.gearbox, items.start.speed),
-                    waveform=mesh_waveform(params, protocol))
-    watchdog = _Watchdog(items.stage.node_sun, items.generator.flux_node, progress)
+                    waveform=mesh_waveform(params, protocol), steps_per_period=STEPS_PER_HARMONIC_PERIOD)
+    watchdog = _Watchdog(items.stage.node_sun, items.generator.flux_node, progress,
+                         every_step=items.generator.pre_step)
     mbs.SetPreStepUserFunction(watchdog)
     mbs.Assemble()
     initialize_flux_rates(mbs, items.generator)
-    ss = simulation_settings(protocol)
+    ss = simulation_settings(protocol, jacobian_per_step=items.jacobian_per_step)
     solve_start = wallclock.perf_counter()
     # Exudyn prints its warnings and failure reports to stdout, which would corrupt --json output;
     # a failure is reported by RunDiverged instead.
@@ -211,7 +230,8 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
         raise _diagnose(mbs, items, "the state became non-finite")
     solve_wall = wallclock.perf_counter() - solve_start
     solver = mbs.sys["dynamicSolver"]
-    statistics = {"steps": int(solver.it.currentStepIndex), "newton_iterations": int(solver.it.newtonStepsCount),
+    # currentStepIndex counts from 1 and ends one past the last step
+    statistics = {"steps": int(solver.it.currentStepIndex) - 1, "newton_iterations": int(solver.it.newtonStepsCount),
                   "jacobian_updates": int(solver.it.newtonJacobiCount), "solve_wall_s": solve_wall,
                   "solver": protocol.solver}
     result = _post_process(mbs, params, protocol, items)

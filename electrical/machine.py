@@ -160,6 +160,32 @@ def currents(generator: GeneratorParameters, psi, theta) -> np.ndarray:
     return np.concatenate((i_s, i_r), axis=-1)
 
 
+def inverse_inductance_parts(generator: GeneratorParameters) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(G₀, G_c, G_s), 6x6 [1/H], with L(θ)⁻¹ = G₀ + cos θ·G_c + sin θ·G_s exactly (eqs. (4)-(5)).
+
+    From the closed form of the module docstring: with K the 2x3 αβ rows of the power-invariant
+    Clarke transform and J the quarter-turn [[0, −1], [1, 0]],
+    G₀ = diag(c_s KᵀK + 𝟙𝟙ᵀ/(3 L_ls), c_r KᵀK + 𝟙𝟙ᵀ/(3 L_lr)), G_c = −c_m [[0, KᵀK], [KᵀK, 0]],
+    G_s = c_m [[0, −KᵀJK], [KᵀJK, 0]], where [[c_s, c_m], [c_m, c_r]] = [[Ls, M], [M, Lr]]⁻¹. Only the
+    stator-rotor blocks turn with θ, so dψ/dt = v − R L(θ)⁻¹ψ is linear in ψ with a matrix that costs
+    two scalar products to update (the 'matrix' flux equations of :func:`coupling.generator.add_generator`).
+    """
+    check_positive_definite(generator)
+    ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
+    det = ls * lr - m * m
+    cs, cr, cm = lr / det, ls / det, m / det
+    k = np.array([[_K_ALPHA, -0.5 * _K_ALPHA, -0.5 * _K_ALPHA], [0.0, _K_BETA, -_K_BETA]])
+    ktk = k.T @ k
+    ktjk = k.T @ np.array([[0.0, -1.0], [1.0, 0.0]]) @ k
+    ones = np.ones((3, 3))
+    zero = np.zeros((3, 3))
+    g0 = np.block([[cs * ktk + ones / (3.0 * generator.stator_leakage_inductance), zero],
+                   [zero, cr * ktk + ones / (3.0 * generator.rotor_leakage_inductance)]])
+    gc = -cm * np.block([[zero, ktk], [ktk, zero]])
+    gs = cm * np.block([[zero, -ktjk], [ktjk, zero]])
+    return g0, gc, gs
+
+
 def fluxes(generator: GeneratorParameters, i, theta) -> np.ndarray:
     """ψ = L(θ) i [Wb], eq. (4); ``i`` [A] of shape (..., 6)."""
     i = np.asarray(i, dtype=float)

@@ -243,8 +243,10 @@ def all_transmission_errors(law: StageMeshLaw):
     return te
 
 
-def _grouped_force_function(law: StageMeshLaw, ring_turns: bool, reference_speeds=(0.0,) * 4):
-    """One user function for all 2N meshes: generalized forces on [sun, carrier, planets, (ring)]."""
+def _grouped_force_function(law: StageMeshLaw, ring_turns: bool, reference_speeds=(0.0,) * 4,
+                            sun_torque: Callable[[float, float], float] | None = None):
+    """One user function for all 2N meshes: generalized forces on [sun, carrier, planets, (ring)];
+    plus ``sun_torque(t, q_sun)`` [N·m] on the sun if given (see :func:`add_sun_torque`)."""
     k_sp, k_rp, state = planet_mesh_functions(law, reference_speeds)
     ref_s, ref_c, ref_p, ref_r = reference_speeds
     ref_sc, ref_cr = ref_s - ref_c, ref_c - ref_r
@@ -297,7 +299,86 @@ def _grouped_force_function(law: StageMeshLaw, ring_turns: bool, reference_speed
             out[i_ring] = t_ring * rbr
         return out
 
-    return force
+    if sun_torque is None:
+        return force
+
+    def force_and_sun_torque(mbs, t, item, q, q_t):
+        out = force(mbs, t, item, q, q_t)
+        out[0] += sun_torque(t, q[0])
+        return out
+    return force_and_sun_torque
+
+
+def _grouped_jacobian_function(law: StageMeshLaw, ring_turns: bool, reference_speeds=(0.0,) * 4):
+    """Analytic Jacobian of :func:`_grouped_force_function` for ObjectGenericODE2's jacobianUserFunction:
+    fODE2·K(t, q) + fODE2_t·D, K = Σ k(φ) g gᵀ and D = Σ d g gᵀ over the 2N meshes, g = ∂δ/∂q of each mesh
+    (the left-hand side's derivative, i.e. minus that of the generalized forces).
+
+    Why: Exudyn otherwise differentiates the force function numerically, about ten Python calls per
+    Jacobian, so a Jacobian per step costs more than the modified-Newton iterations it saves; this costs
+    one call. It omits the terms of dk/dφ·δ (a few per cent of k at the static deflection), of the
+    transmission error and of contact loss (it assumes the teeth touch), and of a torque added with
+    :func:`add_sun_torque`: these change how fast Newton converges, not what it converges to.
+    """
+    k_sp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_sp, law.harmonics,
+                                           law.smoothing)
+    k_rp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_rp, law.harmonics,
+                                           law.smoothing)
+    n = law.number_of_planets
+    size = 3 + n if ring_turns else 2 + n
+    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
+    g_sp, g_rp = [], []
+    for i in range(n):
+        g = np.zeros(size)
+        g[0], g[1], g[2 + i] = -rbs, rbs + rbp, -rbp
+        g_sp.append(np.outer(g, g))
+        g = np.zeros(size)
+        g[1], g[2 + i] = rbr - rbp, rbp
+        if ring_turns:
+            g[2 + n] = -rbr
+        g_rp.append(np.outer(g, g))
+    damping = law.damping_sp * sum(g_sp) + law.damping_rp * sum(g_rp)
+    sum_sp, sum_rp = sum(g_sp), sum(g_rp)
+    ref_s, ref_c, _, ref_r = reference_speeds
+    ref_sc, ref_cr = ref_s - ref_c, ref_c - ref_r
+    zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)
+    gam_sp, gam_rp = law.gamma_sp, law.gamma_rp
+    shared = law.in_phase
+    i_ring = 2 + n
+    planets = tuple(range(n))
+
+    def jacobian(mbs, t, item, q, q_t, f_ode2, f_ode2_t):
+        thr = q[i_ring] if ring_turns else 0.0
+        x_sp = zs * (q[0] - q[1] + ref_sc * t)
+        x_rp = zr * (q[1] - thr + ref_cr * t)
+        if shared:
+            stiffness = k_sp(x_sp - gam_sp[0]) * sum_sp + k_rp(x_rp - gam_rp[0]) * sum_rp
+        else:
+            stiffness = sum(k_sp(x_sp - gam_sp[i]) * g_sp[i] + k_rp(x_rp - gam_rp[i]) * g_rp[i] for i in planets)
+        return f_ode2 * stiffness + f_ode2_t * damping
+    return jacobian
+
+
+def add_sun_torque(mbs, items: PlanetaryStageItems, torque: Callable[[float, float], float]) -> None:
+    """Apply ``torque(t, q_sun)`` [N·m] (t [s], q_sun the sun's coordinate [rad]: the deviation from the
+    reference motion when the stage has one) to the sun inside the grouped mesh connector's user function.
+
+    Why: a torque that depends on the sun's angle (the generator's T_em) would otherwise need a LoadCoordinate
+    with a user function of its own, one more Python call per Newton iteration; here it rides on the call the
+    meshes make anyway. Its ∂/∂q_sun enters the connector's numerical Jacobian, not the analytic one of
+    :func:`_grouped_jacobian_function` (T_em reacts to the sun's angle through the fluxes, far more softly
+    than the meshes do: leaving it out changes how Newton converges, not what it converges to). Torsional
+    fidelity with
+    ``connector='grouped'`` only. Call before ``mbs.Assemble()``; a second call replaces the first torque.
+    """
+    if items.fidelity != "torsional" or items.connector != "grouped":
+        raise ParameterError("connector", items.connector,
+                             "add_sun_torque needs the torsional fidelity with the 'grouped' connector")
+    ring_turns = items.node_ring is not None
+    ref = items.reference_speeds
+    ref4 = (ref[0], ref[1], ref[2], 0.0) if ref else (0.0,) * 4
+    mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction",
+                           _grouped_force_function(items.law, ring_turns, ref4, sun_torque=torque))
 
 
 def _per_mesh_force_function(law: StageMeshLaw, i: int, kind: str, ring_turns: bool, reference_speeds=(0.0,) * 4):
@@ -383,7 +464,7 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
                         te_form: str | None = None, transmission_error: bool = True, damping: bool = True,
                         connector: str = "grouped", mesh_sensors: str = "per_mesh",
                         node_sensors: bool = True, name: str = "stage",
-                        reference_motion: bool = False) -> PlanetaryStageItems:
+                        reference_motion: bool = False, analytic_jacobian: bool = False) -> PlanetaryStageItems:
     """Add a planetary stage (ring, sun, carrier, N planets) to ``mbs``; SPEC.md section 3.
 
     gearbox : the stage's parameters (supports: ring fixed or on a torsional spring; bearings: planar only)
@@ -404,6 +485,11 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
         ``initial_carrier_speed`` (absolute angle = q + Ω t), so the mesh deflections never subtract large
         absolute angles and Newton's residual has no rounding floor that grows with the run's length (see
         :func:`default_simulation_settings`). False (default): nodes hold absolute angles.
+    analytic_jacobian : torsional, grouped connector only. True: the connector gets the analytic
+        jacobianUserFunction of :func:`_grouped_jacobian_function` (one Python call per Jacobian instead of
+        about ten numerical-differentiation calls); worth it with a Jacobian per step
+        (newton.modifiedNewtonJacUpdatePerStep), which then converges in one iteration per step.
+        The forces, hence the answer, are the same.
 
     Returns a :class:`PlanetaryStageItems`. Call ``mbs.Assemble()`` after adding the rest of the model.
     """
@@ -422,15 +508,19 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
             raise ParameterError("reference_motion", True, "is available for fidelity = 'torsional' only")
         if connector != "grouped":
             raise ParameterError("connector", connector, "the planar fidelity has only the 'grouped' connector")
+        if analytic_jacobian:
+            raise ParameterError("analytic_jacobian", True, "is available for fidelity = 'torsional' only")
         from .planar import add_planar_stage
         return add_planar_stage(mbs, gearbox, law, sun_extra_inertia=sun_extra_inertia,
                                 carrier_extra_inertia=carrier_extra_inertia,
                                 initial_carrier_speed=initial_carrier_speed,
                                 preload_carrier_torque=preload_carrier_torque, mesh_sensors=mesh_sensors,
                                 node_sensors=node_sensors, prefix=name)
+    if analytic_jacobian and connector != "grouped":
+        raise ParameterError("analytic_jacobian", True, "needs connector = 'grouped'")
     return _add_torsional_stage(mbs, gearbox, law, sun_extra_inertia, carrier_extra_inertia, initial_carrier_speed,
                                 preload_carrier_torque, connector, mesh_sensors, node_sensors, name,
-                                reference_motion)
+                                reference_motion, analytic_jacobian)
 
 
 def initial_state(gearbox: GearboxParameters, law: StageMeshLaw, carrier_speed: float, carrier_torque: float
@@ -449,7 +539,7 @@ def initial_state(gearbox: GearboxParameters, law: StageMeshLaw, carrier_speed: 
 
 def _add_torsional_stage(mbs, gearbox, law, sun_extra_inertia, carrier_extra_inertia, initial_carrier_speed,
                          preload_carrier_torque, connector, mesh_sensors, node_sensors, prefix,
-                         reference_motion=False) -> PlanetaryStageItems:
+                         reference_motion=False, analytic_jacobian=False) -> PlanetaryStageItems:
     import exudyn as exu
     from exudyn.itemInterface import (MarkerNodeCoordinate, Node1D, NodePointGround, ObjectConnectorCoordinateSpringDamper,
                                       ObjectGenericODE2, ObjectRotationalMass1D, SensorNode, SensorUserFunction)
@@ -496,9 +586,10 @@ def _add_torsional_stage(mbs, gearbox, law, sun_extra_inertia, carrier_extra_ine
     if connector == "grouped":
         nodes = [ns, nc, *node_p] + ([nr] if ring_turns else [])
         size = len(nodes)
+        jacobian = {"jacobianUserFunction": _grouped_jacobian_function(law, ring_turns, ref4)} if analytic_jacobian else {}
         connectors = (mbs.AddObject(ObjectGenericODE2(
             name=f"{prefix}_meshes", nodeNumbers=nodes, massMatrix=np.zeros((size, size)),
-            forceUserFunction=_grouped_force_function(law, ring_turns, ref4))),)
+            forceUserFunction=_grouped_force_function(law, ring_turns, ref4), **jacobian)),)
     else:
         items = []
         for i in range(n):

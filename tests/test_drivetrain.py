@@ -143,7 +143,7 @@ def test_result_exports(short_run, tmp_path):
     m = loadmat(tmp_path / "r.mat")
     assert np.allclose(m["T_em"].ravel(), result.series["T_em"])
     assert "parameters_toml" in result.metadata and "versions" in result.metadata
-    assert result.metadata["solver_statistics"]["steps"] >= 110000
+    assert result.metadata["solver_statistics"]["steps"] == RunProtocol(**SHORT).number_of_steps
 
 
 def test_bad_input_is_refused_before_running(tmp_path):
@@ -211,11 +211,28 @@ def test_acceptance_full_load(full_runs):
         assert constant.line("current", name).above_floor_db >= 20
 
 
+def test_fast_path_gives_the_reference_path_answer(short_run):
+    """The 'fast' solver profile (fused user functions, analytic Jacobian, matrix flux equations) against
+    the 'reference' profile (one Python user function per part) at the same step."""
+    _, fast, _ = short_run
+    reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **SHORT))
+    assert fast.metadata["protocol"]["solver_profile"] == "fast"
+    assert fast.metadata["solver_statistics"]["newton_iterations"] < reference.metadata["solver_statistics"][
+        "newton_iterations"]
+    assert fast.metadata["mean_torque_Nm"] == pytest.approx(reference.metadata["mean_torque_Nm"], rel=1e-6)
+    for a, b in zip(fast.lines, reference.lines):
+        assert (a.signal, a.name) == (b.signal, b.name)
+        assert abs(a.level_db - b.level_db) <= 0.05, (a, b)
+    assert np.max(np.abs(fast.series["T_em"] - reference.series["T_em"])) < 1e-4 * 26.0
+
+
 @pytest.mark.slow
 def test_spectra_converged_in_step_and_sampling_rate(full_runs):
-    """Halving the step, and doubling the output rate, change no listed line by more than 0.5 dB."""
+    """Halving the step (twice), doubling the output rate, and the reference solver path change no
+    listed line by more than 0.5 dB."""
     base = full_runs[0]
-    for changed in (RunProtocol(step=1e-5), RunProtocol(sample_rate=50000.0)):
+    for changed in (RunProtocol(step=2e-5), RunProtocol(step=1e-5), RunProtocol(step=2e-5, sample_rate=50000.0),
+                    RunProtocol(solver_profile="reference")):
         other = run_drivetrain(PAPER, changed)
         for a, b in zip(base.lines, other.lines):
             assert (a.signal, a.name) == (b.signal, b.name)

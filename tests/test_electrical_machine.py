@@ -64,6 +64,17 @@ def test_closed_form_currents_equal_dense_solve_to_1e_10():
     assert np.max(np.abs(fast - ref) / scale) < 1e-10
 
 
+def test_inverse_inductance_parts_rebuild_the_inverse_at_any_angle():
+    g0, gc, gs = machine.inverse_inductance_parts(GEN)
+    psi, theta = random_states(n=50)
+    for p, t in zip(psi, theta):
+        inverse = g0 + math.cos(t) * gc + math.sin(t) * gs
+        ref = machine.currents_by_solve(GEN, p, t)
+        assert np.max(np.abs(inverse @ p - ref)) < 1e-10 * np.linalg.norm(ref)
+    # only the stator-rotor blocks turn with the rotor
+    assert np.all(gc[:3, :3] == 0.0) and np.all(gs[3:, 3:] == 0.0)
+
+
 def test_currents_invert_fluxes_including_zero_sequence():
     rng = np.random.default_rng(8)
     i = rng.normal(size=(20, 6)) * 10

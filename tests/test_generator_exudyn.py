@@ -123,14 +123,48 @@ def test_stator_current_phase_sequence_abc():
     assert np.abs(phasor).std() / np.abs(phasor).mean() < 1e-3               # balanced
 
 
-def rotor_on_its_own(inertia, torque, speed=0.0, initial_fluxes=None):
+def rotor_on_its_own(inertia, torque, speed=0.0, initial_fluxes=None, flux_equations="user_function"):
     mbs = exu.SystemContainer().AddSystem()
     node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0], initialVelocities=[speed]))
     mbs.AddObject(eii.ObjectRotationalMass1D(nodeNumber=node, inertia=inertia))
     marker = mbs.AddMarker(eii.MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
     mbs.AddLoad(eii.LoadCoordinate(markerNumber=marker, load=torque))
-    items = add_generator(mbs, GEN, GRID, node, 0, initial_fluxes=initial_fluxes)
+    items = add_generator(mbs, GEN, GRID, node, 0, initial_fluxes=initial_fluxes, time_step=STEP,
+                          flux_equations=flux_equations)
+    if items.pre_step is not None:
+        def pre_step(mbs_, t):
+            items.pre_step(mbs_, t)
+            return True
+        mbs.SetPreStepUserFunction(pre_step)
     return mbs, node, items, speed_sensor(mbs, node)
+
+
+def test_matrix_flux_equations_follow_the_user_function_through_a_run_up():
+    """flux_equations='matrix' (A(θ)ψ + b(t) set per step, angle extrapolated over the step) against the
+    rhs user function, on a motor start where the speed sweeps from 0 to near synchronous in 0.5 s: the
+    hardest case for the extrapolation (θ̈ is large)."""
+    runs = {}
+    for form in ("user_function", "matrix"):
+        mbs, node, items, speeds = rotor_on_its_own(0.05, -5.0, flux_equations=form)
+        simulate(mbs, 1.0, items=items)
+        runs[form] = (mbs.GetSensorStoredData(speeds)[:, 1], mbs.GetSensorStoredData(items.torque_sensor)[:, 1],
+                      mbs.GetSensorStoredData(items.current_sensor)[:, 1])
+    (w_u, t_u, i_u), (w_m, t_m, i_m) = runs["user_function"], runs["matrix"]
+    assert w_m[-1] > 0.8 * W_SYNC
+    # measured: 6e-6, 2e-5 and 2e-5 of full scale
+    assert np.max(np.abs(w_m - w_u)) < 1e-4 * W_SYNC
+    assert np.max(np.abs(t_m - t_u)) < 1e-3 * np.max(np.abs(t_u))
+    assert np.max(np.abs(i_m - i_u)) < 1e-3 * np.max(np.abs(i_u))
+
+
+def test_matrix_flux_equations_need_the_step_and_a_known_form():
+    mbs = exu.SystemContainer().AddSystem()
+    node = mbs.AddNode(eii.Node1D(referenceCoordinates=[0.0]))
+    mbs.AddObject(eii.ObjectRotationalMass1D(nodeNumber=node, inertia=1.0))
+    with pytest.raises(ParameterError, match="time_step"):
+        add_generator(mbs, GEN, GRID, node, flux_equations="matrix")
+    with pytest.raises(ParameterError, match="flux_equations"):
+        add_generator(mbs, GEN, GRID, node, time_step=STEP, flux_equations="symbolic")
 
 
 def test_free_acceleration_as_motor_ends_near_synchronous_speed():
