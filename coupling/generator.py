@@ -12,6 +12,11 @@
 Both user functions read the rotor angle (θ = P·θ_mech) and the fluxes of the current
 iterate with ``mbs.GetNodeOutput``; the cross-coupling is not in the solver's Jacobian (it is
 weak for this machine: modified Newton converges in a few iterations).
+
+With ``flux_equations='matrix'`` the same eq. (6) is held as dψ/dt = A(θ)ψ + b(t) in the object's
+system matrix and rhs vector, updated once per step by :attr:`GeneratorItems.pre_step` (no Python call
+inside Newton; the drive train's fast path). With ``torque_load=False`` the caller applies
+:attr:`GeneratorItems.torque` itself, inside a force function it already has on the rotor.
 """
 from __future__ import annotations
 

@@ -233,7 +233,9 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     # currentStepIndex counts from 1 and ends one past the last step
     statistics = {"steps": int(solver.it.currentStepIndex) - 1, "newton_iterations": int(solver.it.newtonStepsCount),
                   "jacobian_updates": int(solver.it.newtonJacobiCount), "solve_wall_s": solve_wall,
-                  "solver": protocol.solver}
+                  "solver": protocol.solver,
+                  # the profile asked for may fall back to the reference path (RunProtocol.solver_profile)
+                  "solver_path": "fast" if items.jacobian_per_step else "reference"}
     result = _post_process(mbs, params, protocol, items)
     result.metadata["solver_statistics"] = statistics
     result.metadata["wall_s"] = wallclock.perf_counter() - wall_start

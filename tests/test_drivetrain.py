@@ -217,6 +217,8 @@ def test_fast_path_gives_the_reference_path_answer(short_run):
     _, fast, _ = short_run
     reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **SHORT))
     assert fast.metadata["protocol"]["solver_profile"] == "fast"
+    assert fast.metadata["solver_statistics"]["solver_path"] == "fast"
+    assert reference.metadata["solver_statistics"]["solver_path"] == "reference"
     assert fast.metadata["solver_statistics"]["newton_iterations"] < reference.metadata["solver_statistics"][
         "newton_iterations"]
     assert fast.metadata["mean_torque_Nm"] == pytest.approx(reference.metadata["mean_torque_Nm"], rel=1e-6)
