@@ -27,7 +27,8 @@ class RunProtocol:
     sample_rate : output sampling rate [Hz]; the solver's samples are low-pass filtered and
         decimated to it, so nothing above its Nyquist frequency folds back
     step : solver time step [s]; 4e-5 s (default) is the largest whose rate is the 25 kHz output rate, and
-        its line table is within 0.05 dB of 1e-5 s on the paper's full-load case (README)
+        its line table is within 0.14 dB of 1e-5 s on the paper's full-load case (3 f_m; the other lines within
+        0.04 dB; README)
     solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
     spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency
     newton_absolute_tolerance : absolute Newton tolerance; None = 1e-8 with the reference motion, 1e-4

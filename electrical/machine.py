@@ -59,6 +59,15 @@ def mutual_inductance(generator: GeneratorParameters) -> float:
     return 1.5 * generator.stator_rotor_mutual_inductance
 
 
+def cyclic_inverse(generator: GeneratorParameters) -> tuple[float, float, float]:
+    """(c_s, c_r, c_m) [1/H] with [[c_s, −c_m], [−c_m, c_r]] = [[Ls,cyc, M], [M, Lr,cyc]]⁻¹: c_s = Lr/D,
+    c_r = Ls/D, c_m = M/D, D = Ls,cyc·Lr,cyc − M² (the αβ part of L(θ)⁻¹; see the module docstring).
+    Every closed form of this module uses it."""
+    ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
+    det = ls * lr - m * m
+    return lr / det, ls / det, m / det
+
+
 def stator_inductance_matrix(generator: GeneratorParameters) -> np.ndarray:
     """L_s = Ll,s I + Lm,s [[1, −½, −½], ...] [H], eq. (4) (3x3, constant)."""
     return generator.stator_leakage_inductance * np.eye(3) + generator.stator_magnetizing_inductance * _A
@@ -145,15 +154,14 @@ def currents(generator: GeneratorParameters, psi, theta) -> np.ndarray:
     Exact: equal to :func:`currents_by_solve` to rounding.
     """
     psi, theta = _psi(psi), _theta(theta)
-    ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
-    det = ls * lr - m * m
+    cs, cr, cm = cyclic_inverse(generator)
     c, s = np.cos(theta), np.sin(theta)
     sa, sb, s0 = _clarke(psi[..., :3])
     ra, rb, r0 = _clarke(psi[..., 3:])
     # Rotor flux in the stator frame (rotated by θ), then the 2x2 solve.
     pa, pb = c * ra - s * rb, s * ra + c * rb
-    isa, isb = (lr * sa - m * pa) / det, (lr * sb - m * pb) / det
-    ipa, ipb = (ls * pa - m * sa) / det, (ls * pb - m * sb) / det
+    isa, isb = cs * sa - cm * pa, cs * sb - cm * pb
+    ipa, ipb = cr * pa - cm * sa, cr * pb - cm * sb
     ira, irb = c * ipa + s * ipb, -s * ipa + c * ipb      # back to the rotor frame
     i_s = _inverse_clarke(isa, isb, s0 / generator.stator_leakage_inductance)
     i_r = _inverse_clarke(ira, irb, r0 / generator.rotor_leakage_inductance)
@@ -166,14 +174,12 @@ def inverse_inductance_parts(generator: GeneratorParameters) -> tuple[np.ndarray
     From the closed form of the module docstring: with K the 2x3 αβ rows of the power-invariant
     Clarke transform and J the quarter-turn [[0, −1], [1, 0]],
     G₀ = diag(c_s KᵀK + 𝟙𝟙ᵀ/(3 L_ls), c_r KᵀK + 𝟙𝟙ᵀ/(3 L_lr)), G_c = −c_m [[0, KᵀK], [KᵀK, 0]],
-    G_s = c_m [[0, −KᵀJK], [KᵀJK, 0]], where [[c_s, c_m], [c_m, c_r]] = [[Ls, M], [M, Lr]]⁻¹. Only the
+    G_s = c_m [[0, −KᵀJK], [KᵀJK, 0]], with c_s, c_r, c_m of :func:`cyclic_inverse`. Only the
     stator-rotor blocks turn with θ, so dψ/dt = v − R L(θ)⁻¹ψ is linear in ψ with a matrix that costs
     two scalar products to update (the 'matrix' flux equations of :func:`coupling.generator.add_generator`).
     """
     check_positive_definite(generator)
-    ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
-    det = ls * lr - m * m
-    cs, cr, cm = lr / det, ls / det, m / det
+    cs, cr, cm = cyclic_inverse(generator)
     k = np.array([[_K_ALPHA, -0.5 * _K_ALPHA, -0.5 * _K_ALPHA], [0.0, _K_BETA, -_K_BETA]])
     ktk = k.T @ k
     ktjk = k.T @ np.array([[0.0, -1.0], [1.0, 0.0]]) @ k
@@ -220,12 +226,11 @@ def electromagnetic_torque_from_flux(generator: GeneratorParameters, psi, theta)
     """T_em [N·m] of eq. (9) straight from the fluxes: (P M / D)(ψ_sβ ψ'_rα − ψ_sα ψ'_rβ),
     ψ'_r the rotor flux turned into the stator frame, D = Ls,cyc·Lr,cyc − M² (exact)."""
     psi, theta = _psi(psi), _theta(theta)
-    ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
     c, s = np.cos(theta), np.sin(theta)
     sa, sb, _ = _clarke(psi[..., :3])
     ra, rb, _ = _clarke(psi[..., 3:])
     pa, pb = c * ra - s * rb, s * ra + c * rb
-    return generator.pole_pairs * m / (ls * lr - m * m) * (sb * pa - sa * pb)
+    return generator.pole_pairs * cyclic_inverse(generator)[2] * (sb * pa - sa * pb)
 
 
 class MachineKernel:
@@ -240,14 +245,12 @@ class MachineKernel:
 
     def __init__(self, generator: GeneratorParameters):
         check_positive_definite(generator)
-        ls, lr, m = generator.stator_cyclic_inductance, generator.rotor_cyclic_inductance, mutual_inductance(generator)
-        det = ls * lr - m * m
         self.pole_pairs = generator.pole_pairs
         self.rs, self.rr = generator.stator_resistance, generator.rotor_resistance
-        self._cs, self._cr, self._cm = lr / det, ls / det, m / det   # inverse of [[Ls, M], [M, Lr]]
+        self._cs, self._cr, self._cm = cyclic_inverse(generator)
         self._zs = 1.0 / (3.0 * generator.stator_leakage_inductance)
         self._zr = 1.0 / (3.0 * generator.rotor_leakage_inductance)
-        self._kt = generator.pole_pairs * m / det
+        self._kt = generator.pole_pairs * self._cm
 
     def currents(self, theta: float, psa: float, psb: float, psc: float, pra: float, prb: float, prc: float
                  ) -> tuple[float, float, float, float, float, float]:

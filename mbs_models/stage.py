@@ -320,25 +320,19 @@ def _grouped_jacobian_function(law: StageMeshLaw, ring_turns: bool, reference_sp
     transmission error and of contact loss (it assumes the teeth touch), and of a torque added with
     :func:`add_sun_torque`: these change how fast Newton converges, not what it converges to.
     """
-    k_sp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_sp, law.harmonics,
-                                           law.smoothing)
-    k_rp = _mesh.scalar_stiffness_function(law.waveform, law.k_min, law.contact_ratio_rp, law.harmonics,
-                                           law.smoothing)
+    k_sp, k_rp, _ = planet_mesh_functions(law, reference_speeds)
     n = law.number_of_planets
     size = 3 + n if ring_turns else 2 + n
-    rbs, rbp, rbr = law.rb_sun, law.rb_planet, law.rb_ring
     g_sp, g_rp = [], []
     for i in range(n):
-        g = np.zeros(size)
-        g[0], g[1], g[2 + i] = -rbs, rbs + rbp, -rbp
-        g_sp.append(np.outer(g, g))
-        g = np.zeros(size)
-        g[1], g[2 + i] = rbr - rbp, rbp
-        if ring_turns:
-            g[2 + n] = -rbr
-        g_rp.append(np.outer(g, g))
-    damping = law.damping_sp * sum(g_sp) + law.damping_rp * sum(g_rp)
+        # ∂δ/∂q of planet i's meshes: the deflection function is linear, so it gives them from unit vectors
+        unit = np.eye(size)
+        grad_sp, grad_rp = mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, unit[0], unit[1], unit[2 + i],
+                                            unit[2 + n] if ring_turns else 0.0)
+        g_sp.append(np.outer(grad_sp, grad_sp))
+        g_rp.append(np.outer(grad_rp, grad_rp))
     sum_sp, sum_rp = sum(g_sp), sum(g_rp)
+    damping = law.damping_sp * sum_sp + law.damping_rp * sum_rp
     ref_s, ref_c, _, ref_r = reference_speeds
     ref_sc, ref_cr = ref_s - ref_c, ref_c - ref_r
     zs, zr = law.teeth_sun / (2.0 * math.pi), law.teeth_ring / (2.0 * math.pi)

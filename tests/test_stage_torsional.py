@@ -330,3 +330,31 @@ def test_energy_balance_with_varying_stiffness_and_te(paper):
     drive = TC * (q[-1, 1] - q[0, 1])
     balance = kinetic[-1] - kinetic[0] + spring[-1] - spring[0] + dissipated - parametric - te_work
     assert balance == pytest.approx(drive, rel=0.01)
+
+
+@pytest.mark.parametrize("ring_turns", [False, True])
+def test_analytic_mesh_jacobian_matches_finite_differences(ring_turns):
+    """The fast path's jacobianUserFunction against finite differences of the grouped force function. With
+    constant stiffness it omits only the transmission error's angle dependence (e_b k ≈ 10 N/rad against
+    k rb ≈ 1e7 N/rad)."""
+    from mbs_models.stage import _grouped_force_function, _grouped_jacobian_function
+    gearbox = get_preset("daneshi_far_2012").gearbox
+    law = kin.resolve_mesh_law(gearbox, J_GEN, waveform="constant")
+    ref = (160.0, 53.6, -90.0, 0.0)
+    force = _grouped_force_function(law, ring_turns, ref)
+    jacobian = _grouped_jacobian_function(law, ring_turns, ref)
+    size = gearbox.number_of_planets + (3 if ring_turns else 2)
+    rng = np.random.default_rng(1)
+    q, q_t = list(rng.normal(scale=1e-5, size=size)), list(rng.normal(scale=1e-3, size=size))
+    base = np.array(force(None, 0.37, 0, q, q_t))
+    stiffness, damping = np.zeros((size, size)), np.zeros((size, size))
+    for j in range(size):
+        dq, dv = list(q), list(q_t)
+        dq[j] += 1e-8
+        dv[j] += 1e-4
+        stiffness[:, j] = -(np.array(force(None, 0.37, 0, dq, q_t)) - base) / 1e-8
+        damping[:, j] = -(np.array(force(None, 0.37, 0, q, dv)) - base) / 1e-4
+    np.testing.assert_allclose(jacobian(None, 0.37, 0, q, q_t, 1.0, 0.0), stiffness, rtol=1e-4,
+                               atol=1e-5 * np.abs(stiffness).max())
+    np.testing.assert_allclose(jacobian(None, 0.37, 0, q, q_t, 0.0, 1.0), damping, rtol=1e-4,
+                               atol=1e-5 * np.abs(damping).max())
