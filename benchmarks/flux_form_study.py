@@ -56,9 +56,10 @@ def run(case: str, step: float, form: str, radius: float, relative_tolerance: fl
     from integrator_study import tooth_fault
     what, load, fault, fidelity, settle, record = CASES[case]
     params = _params(case)
-    rule = "check_time_step" if hasattr(run_module, "check_time_step") else "check_chain_time_step"
-    saved = getattr(run_module, rule), solver_settings.KERNEL_RELATIVE_TOLERANCE
-    setattr(run_module, rule, lambda *a, **k: None)  # the study measures the rule's candidates
+    import mbs_models.gearbox as rule_module  # the step rule, which coupling.preflight imports at each run
+    rule = "check_chain_time_step"
+    saved = getattr(rule_module, rule), solver_settings.KERNEL_RELATIVE_TOLERANCE
+    setattr(rule_module, rule, lambda *a, **k: None)  # the study measures the rule's candidates
     if relative_tolerance is not None:
         solver_settings.KERNEL_RELATIVE_TOLERANCE = relative_tolerance
     try:
@@ -69,7 +70,7 @@ def run(case: str, step: float, form: str, radius: float, relative_tolerance: fl
                                            mesh_modifiers=tooth_fault(params) if fault else None)
         wall = time.perf_counter() - start
     finally:
-        setattr(run_module, rule, saved[0])
+        setattr(rule_module, rule, saved[0])
         solver_settings.KERNEL_RELATIVE_TOLERANCE = saved[1]
     st = result.metadata["solver_statistics"]
     return {"case": case, "step": step, "form": form, "spectral_radius": radius, "relative_tolerance": relative_tolerance,

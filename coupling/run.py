@@ -342,6 +342,8 @@ def _solve(mbs, protocol: RunProtocol, items, watchdog, diagnose, jacobian_per_s
     return {"steps": int(solver.it.currentStepIndex) - 1, "newton_iterations": int(solver.it.newtonStepsCount),
             "jacobian_updates": int(solver.it.newtonJacobiCount), "solve_wall_s": wallclock.perf_counter() - solve_start,
             "solver": protocol.solver, "newton_absolute_tolerance": newton_tolerance,
+            # the form the fluxes took ('auto' chooses by the step: coupling.solver_settings.flux_form_chosen)
+            "flux_equations": items.generator.flux_equations,
             # the profile asked for may fall back to the reference path (RunProtocol.solver_profile)
             "solver_path": "fast" if items.jacobian_per_step else "reference"}
 

@@ -262,3 +262,42 @@ def test_kernel_form_line_table_within_its_stated_error():
     levels = {(l.signal, l.name): l.level_db for l in separate.lines}
     worst = max(abs(l.level_db - levels[(l.signal, l.name)]) for l in kernel.lines if (l.signal, l.name) in levels)
     assert worst < 0.3
+
+
+def test_auto_takes_the_kernel_form_only_where_it_is_proven():
+    """'auto' keeps the separate form at the default 4e-5 s and takes the kernel form at 2e-5 s or finer (the
+    study: within 0.064 dB of h = 1e-5 s in every case there), on both fidelities; an explicit choice, the
+    reference profile and the explicit solver are not overridden."""
+    from coupling.protocol import RunProtocol
+    from coupling.solver_settings import AUTO_KERNEL_MAX_STEP, flux_form_chosen
+    assert AUTO_KERNEL_MAX_STEP == 2e-5
+    for fidelity in ("torsional", "planar"):
+        assert not flux_form_chosen(RunProtocol(), fidelity)
+        assert not flux_form_chosen(RunProtocol(step=2.5e-5, sample_rate=40000.0), fidelity)
+        for step, rate in ((2e-5, 25000.0), (1.0 / 50000.0, 50000.0), (1e-5, 25000.0)):
+            assert flux_form_chosen(RunProtocol(step=step, sample_rate=rate), fidelity)
+            assert not flux_form_chosen(RunProtocol(step=step, sample_rate=rate, flux_equations="separate"), fidelity)
+            assert not flux_form_chosen(RunProtocol(step=step, sample_rate=rate, solver_profile="reference"), fidelity)
+            assert not flux_form_chosen(RunProtocol(step=step, sample_rate=rate, solver="rk44"), fidelity)
+        assert flux_form_chosen(RunProtocol(flux_equations="kernel"), fidelity)
+
+
+def test_auto_at_a_fine_step_runs_the_kernel_form_at_the_equivalent_circuits_steady_state():
+    """A run at 2e-5 s with 'auto' carries the fluxes in the kernel (one Newton iteration a step) and holds the
+    steady state of the equivalent circuit (electrical.steady_state.speed_for_torque at the rated load: the
+    generator's mean T_em balances the drive, at the circuit's slip), as the separate form at the same step
+    does; their torque and current agree to the integration error."""
+    from electrical.steady_state import speed_for_torque
+    gen, grid = PAPER.generator, PAPER.grid
+    auto = _paper_run("auto", 0.02, 0.1, step=2e-5)
+    separate = _paper_run("separate", 0.02, 0.1, step=2e-5)
+    stats = auto.metadata["solver_statistics"]
+    assert stats["flux_equations"] == "kernel" and separate.metadata["solver_statistics"]["flux_equations"] == "matrix"
+    assert stats["newton_iterations"] == stats["steps"]
+    circuit = speed_for_torque(gen, grid, gen.rated_torque)
+    for run in (auto, separate):
+        assert run.metadata["mean_torque_Nm"] == pytest.approx(-gen.rated_torque, rel=1e-4)
+        sun_rpm = run.metadata["mean_speed_rpm"]["sun"]
+        assert sun_rpm == pytest.approx(circuit.speed * 60.0 / (2.0 * math.pi), rel=1e-6)
+    for name, scale in (("T_em", 26.0), ("i_sa", np.abs(separate.series["i_sa"]).max())):
+        assert np.abs(auto.series[name] - separate.series[name]).max() < 2e-3 * scale, name
