@@ -10,6 +10,8 @@ mesh harmonics of T_em sit at the numerical floor, -298 dB) [dB]. Runs go one af
 
     nice python benchmarks/flux_form_study.py --json study.json                 # every case (about an hour)
     python benchmarks/flux_form_study.py --cases load1 --radii 0.7 --json x.json  # one case
+    python benchmarks/flux_form_study.py --cases load1 --radii 0.7 --no-separate --candidate-step 2e-5 \
+        --references benchmarks/flux_form_study_results.json --json x.json       # a finer step, stored references
     python benchmarks/flux_form_study.py --table study.json                       # the README's rows
 """
 from __future__ import annotations
@@ -36,7 +38,8 @@ CASES = {  # name: (what, load, fault, fidelity, settle [s], record [s])
     "fault": ("paper, full load, cracked planet tooth", 1.0, True, "torsional", 1.0, 10.0),
     "planar": ("paper, full load, planar fidelity", 1.0, False, "planar", 0.5, 2.0),
     "grc": ("GRC 750 kW chain, full load", 1.0, False, "torsional", 0.5, 2.0),
-    # the same at 2e-5 s (--candidate-step 2e-5 with grc's reference): the chain's step rule allows 4e-5 s
+    # the same at 2e-5 s (--candidate-step 2e-5 with grc's reference; earlier runs, before the table kept the
+    # step of each run apart): the chain's step rule allows 4e-5 s
     "grc_2e-5": ("GRC 750 kW chain, full load, step 2e-5 s", 1.0, False, "torsional", 0.5, 2.0),
 }
 
@@ -123,7 +126,7 @@ def main() -> int:
         print(f"{case}: reference h = 1e-5 s ({ref['form']}), {ref['wall_s']:.0f} s", flush=True)
         rows = [] if args.no_separate else [("separate", args.separate_radius)]
         tolerances = [float(x) for x in args.tolerances.split(",") if x.strip()] or [None]
-        rows += [("kernel", float(r), tol) for r in args.radii.split(",") for tol in tolerances]
+        rows += [("kernel", float(r), tol) for r in args.radii.split(",") if r.strip() for tol in tolerances]
         if args.json and case not in stored:
             out.append(dict(ref, reference=True))
             with open(args.json, "w") as f:
@@ -134,7 +137,8 @@ def main() -> int:
                 r = run(case, args.candidate_step, form, radius, tol[0] if tol else None)
             except RunDiverged as error:  # recorded, not fatal: the study goes on
                 print(f"  {form:8s} rho {radius:.2f}: diverged ({error})", flush=True)
-                out.append({"case": case, "form": form, "spectral_radius": radius, "diverged": str(error),
+                out.append({"case": case, "step": args.candidate_step, "form": form, "spectral_radius": radius,
+                            "diverged": str(error),
                             "relative_tolerance": tol[0] if tol else None, "lines": {}, "worst_db": float("inf"),
                             "worst_line": "diverged"})
                 continue
@@ -160,11 +164,14 @@ def print_table(rows: list[dict]) -> int:
             r["worst_db"], r["worst_line"] = worst(r["lines"], refs[r["case"]]["lines"], refs[r["case"]].get("above_floor"))
     from coupling.solver_settings import KERNEL_RELATIVE_TOLERANCE
 
-    def key(r):
+    def key(r):  # a column: step (the case grc_2e-5 is its own row), form, ρ∞, Newton tolerance
         tol = r.get("relative_tolerance") or (KERNEL_RELATIVE_TOLERANCE if r["form"] == "kernel" else 0.0)
-        return r["form"], r["spectral_radius"], tol if tol != KERNEL_RELATIVE_TOLERANCE else 0.0
+        step = r.get("step") or 4e-5
+        step = 4e-5 if r["case"] == "grc_2e-5" else step
+        return -step, r["form"], r["spectral_radius"], tol if tol != KERNEL_RELATIVE_TOLERANCE else 0.0
     forms = sorted({key(r) for r in rows if not r.get("reference")})
-    print("| case | " + " | ".join(f"{f} ρ∞ {rho:g}" + (f", tol {tol:g}" if tol else "") for f, rho, tol in forms) + " |")
+    print("| case | " + " | ".join(f"{f} ρ∞ {rho:g}" + (f", tol {tol:g}" if tol else "") + ("" if -h == 4e-5 else f", {-h:g} s")
+                                   for h, f, rho, tol in forms) + " |")
     print("| --- | " + " | ".join("---" for _ in forms) + " |")
     for case, (what, *_rest) in CASES.items():
         got = {key(r): r for r in rows if r["case"] == case and not r.get("reference")}

@@ -42,16 +42,17 @@ def tooth_fault(params):
 def run(params, load, step, rate, radius, settle, record, modifiers=None) -> dict:
     import coupling.run as run_module
     from coupling.protocol import RunProtocol
-    saved = run_module.check_time_step
-    run_module.check_time_step = lambda *a, **k: None  # the study measures the rule's candidates
-    try:
+    import mbs_models.gearbox as rule_module  # the step rule, which coupling.preflight imports at each run
+    saved = rule_module.check_chain_time_step
+    rule_module.check_chain_time_step = lambda *a, **k: None  # the study measures the rule's candidates
+    try:  # the separate flux equations at every step ('auto' takes the kernel form at 2e-5 s and finer)
         protocol = RunProtocol(load=load, settle_time=settle, record_time=record, resolution=1.0 / record,
-                               step=step, sample_rate=rate, spectral_radius=radius)
+                               step=step, sample_rate=rate, spectral_radius=radius, flux_equations="separate")
         start = time.perf_counter()
         result = run_module.run_drivetrain(params, protocol, mesh_modifiers=modifiers)
         wall = time.perf_counter() - start
     finally:
-        run_module.check_time_step = saved
+        rule_module.check_chain_time_step = saved
     st = result.metadata["solver_statistics"]
     return {"load": load, "step": step, "rate": rate, "spectral_radius": radius, "wall_s": wall,
             "us_per_step": 1e6 * st["solve_wall_s"] / st["steps"], "newton_per_step": st["newton_iterations"] / st["steps"],

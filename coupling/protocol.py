@@ -70,7 +70,8 @@ class RunProtocol:
     flux_equations : 'auto' (default), 'kernel' or 'separate': the fluxes inside the stage's compiled mesh
         kernel (fast profile, generated kernels, generator on the sun; one Newton iteration a step, no pre-step)
         or as their own ODE1 block; 'auto' takes the kernel form where it is proven within 0.2 dB of h = 1e-5 s
-        at every load (nowhere yet: 0.26 dB at 50 % load, docs/model.md section 12.5), i.e. the separate form
+        in every case: at steps of 2e-5 s or finer (0.064 dB there), and the separate form at the default 4e-5 s
+        (where the kernel form reaches 0.26 dB at 50 % load; docs/model.md section 12.5)
     fault_lines : 'auto' (default): the line table lists the fault lines of the kinds of fault the run has
         (:mod:`coupling.fault_lines`); 'all': every family's, also in a healthy run (for comparison)
     """

@@ -37,7 +37,7 @@ AUTO_KERNEL_FIDELITIES: tuple[str, ...] = ()
 # relative tolerance 1e-4, at 2e-5 s (the output decimated to 25 kHz): largest line error against h = 1e-5 s
 # 0.064 dB over loads 0-1, the tooth fault, the planar fidelity and the GRC chain (ρ∞ 0.3: 0.100; ρ∞ 1: the planar
 # run diverged; tolerance 1e-6: the same errors for up to twice the Newton iterations), and at 1e-5 s within
-# 0.02 dB of the separate form; its whole process costs 0.6-0.7 times the separate form's at the same step.
+# 0.006 dB of the separate form; its whole process costs 0.6-0.7 times the separate form's at the same step.
 # At the default step the separate form stays: the kernel form at 2e-5 s costs 1.0-1.3 times the separate form
 # at 4e-5 s (README), not less.
 AUTO_KERNEL_MAX_STEP = 2e-5

@@ -80,8 +80,9 @@ def add_protocol_arguments(parser) -> None:
     parser.add_argument("--flux-equations", choices=("auto", "kernel", "separate"), default=defaults.flux_equations,
                         help="'kernel': the generator's fluxes inside the compiled mesh kernel (one Newton "
                              "iteration a step, about half the time; its line table is within 0.26 dB of "
-                             "h = 1e-5 s, the default's within 0.18, README); 'auto' (default) and 'separate': "
-                             "the flux equations as their own block")
+                             "h = 1e-5 s, the default's within 0.18, README); 'separate': the flux equations "
+                             "as their own block; 'auto' (default): the kernel form at --step 2e-5 s or finer "
+                             "(within 0.07 dB there), else 'separate'")
     parser.add_argument("--current-order", type=int, default=defaults.current_order,
                         help="highest order |n|+|p|+|q| of the eq. (36) stator-current sidebands "
                              f"fs ± n f_sg ± p f_p ± q f_m in the line table (default {defaults.current_order})")
