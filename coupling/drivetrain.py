@@ -27,7 +27,7 @@ from .generator import GeneratorItems, add_generator, add_machine_connector
 from .parameters import DrivetrainParameters
 from .protocol import RunProtocol
 from .rotor_circuits import RotorCircuitRun, chain_pre_steps
-from .solver_settings import flux_form_chosen
+from .solver_settings import flux_form_chosen, flux_integration_state
 
 
 def add_generator_friction(mbs: exu.MainSystem, friction: float, marker_ground: int, rotor_marker: int,
@@ -185,7 +185,9 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
                               torque_load=not (fuse or in_kernel),
                               flux_equations="kernel" if in_kernel else "matrix" if matrix_fluxes else "user_function",
                               rotor_state=last_model.last_call(last_items) if fuse else None,
-                              kernels=protocol.kernels if matrix_fluxes and protocol.kernels != "none" else None)
+                              kernels=protocol.kernels if matrix_fluxes and protocol.kernels != "none" else None,
+                              # in the kernel: ψ by the trapezoidal rule, the mechanics damped by the run's ρ∞
+                              flux_state=flux_integration_state(protocol) if in_kernel else None)
     sampler = rotor_circuit.attach(mbs, generator, start, protocol.step, 0.0, rotor_angle)
     if carry:
         last_model.carry_fluxes(mbs, last_items, generator)

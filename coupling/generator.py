@@ -71,6 +71,9 @@ class GeneratorItems:
     flux_equations : the form that was built
     step_hook : with 'kernel': a one-element list the connector that carries the fluxes calls (its [0], when
         set, about every 300 steps with (mbs, t); False stops the run): where the run's watchdog goes
+    flux_state : with 'kernel': None (ψ integrated as the solver's ODE2 velocities, damped by its ρ∞), or the
+        state array of :func:`mbs_models.flux_trapezoid.new_state` that the run sets (ψ by the trapezoidal
+        rule, the mechanics damped), read by the connector that carries the fluxes
     torque_description : T_em's constants as data, {"kind": "abc_machine", "pole_pairs": P, "kt": k_t [N·m/Wb²],
         "theta_ref": θ_ref [rad, electrical], "omega_ref": Ω [rad/s], "clarke": [k_α, k_β]}, with
         T_em = k_t (s_β (c r_α − s r_β) − s_α (s r_α + c r_β)), c, s of θ = θ_ref + P q + P Ω t and the Clarke
@@ -95,6 +98,7 @@ class GeneratorItems:
     flux_output: object = field(default=exu.OutputVariableType.Coordinates, repr=False, compare=False)
     flux_equations: str = "user_function"
     step_hook: list | None = field(default=None, repr=False, compare=False)
+    flux_state: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 def check_time_step(generator: GeneratorParameters, grid: GridParameters, time_step: float,
@@ -117,7 +121,8 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
                   sensors: bool = True, name: str = "generator",
                   rotor_reference_speed: float = 0.0, torque_load: bool = True,
                   flux_equations: str = "user_function", rotor_state: list | None = None,
-                  kernels: str | None = None, rotor_voltage: np.ndarray | None = None) -> GeneratorItems:
+                  kernels: str | None = None, rotor_voltage: np.ndarray | None = None,
+                  flux_state: np.ndarray | None = None) -> GeneratorItems:
     """Add the abc-frame induction machine of docs/model.md section 4 to ``mbs``, acting on a rotor coordinate.
 
     Parameters
@@ -166,6 +171,8 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
         reads it at every evaluation (the 'matrix' forms when the pre-step sets the step's voltages), never a copy:
         whoever writes into it changes the rotor voltage from then on (a sampled converter's zero-order hold);
         :attr:`GeneratorItems.rotor_voltage` is that array (with 'kernel' a zero array when None is given)
+    flux_state : with 'kernel': :attr:`GeneratorItems.flux_state` (mbs_models.flux_trapezoid.new_state of the
+        run's ρ∞: ψ by the trapezoidal rule), or None (ψ as ODE2 velocities)
 
     The rotor's inertia and friction are *not* added: they belong to the user's body.
     After ``mbs.Assemble()``, call :func:`initialize_flux_rates` before an implicit solve
@@ -359,7 +366,8 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
                           power_sensor=power_sensor, rotor_node=rotor_node, rotor_coordinate=rc,
                           flux_rates=flux_rates, torque=torque, pre_step=pre_step,
                           torque_description=torque_description, rotor_voltage=rotor_voltage, flux_output=flux_output,
-                          flux_equations=flux_equations, step_hook=[None] if in_kernel else None)
+                          flux_equations=flux_equations, step_hook=[None] if in_kernel else None,
+                          flux_state=flux_state if in_kernel else None)
 
 
 def add_machine_connector(mbs: exu.MainSystem, items: GeneratorItems, kernels: str = "auto") -> int:
@@ -375,9 +383,11 @@ def add_machine_connector(mbs: exu.MainSystem, items: GeneratorItems, kernels: s
         raise ParameterError("rotor_node", items.rotor_node, "the machine connector needs a Node1D rotor (a stage "
                              "member carries the fluxes in its own connector: mbs_models.stage.attach_flux_form)")
     backend = _kernels.resolve_backend(kernels) or "python"
-    kern = _kernels.compile_flux_form(_kernels.machine_description(items.torque_description), backend, own_rotor=True)
+    # with a flux state ψ goes by the trapezoidal rule (mbs_models.flux_trapezoid)
+    kern = _kernels.compile_flux_form(_kernels.machine_description(items.torque_description), backend, own_rotor=True,
+                                      trapezoid=items.flux_state is not None)
     force, jacobian = _kernels.exudyn_flux_form_functions(kern, items.rotor_voltage, items.step_hook,
-                                                          exu.MatrixContainer())
+                                                          exu.MatrixContainer(), state=items.flux_state)
     mass = np.zeros((7, 7))
     mass[1:, 1:] = np.eye(6)
     return int(mbs.AddObject(eii.ObjectGenericODE2(name="generator_machine", nodeNumbers=[items.rotor_node, items.flux_node],

@@ -61,3 +61,10 @@ def spectral_radius(protocol: RunProtocol, kernel_form: bool) -> float:
     if protocol.spectral_radius is not None:
         return protocol.spectral_radius
     return KERNEL_SPECTRAL_RADIUS if kernel_form else SEPARATE_SPECTRAL_RADIUS
+
+
+def flux_integration_state(protocol: RunProtocol):
+    """The kernel form's flux state (:func:`mbs_models.flux_trapezoid.new_state`) for the run's ρ∞, so that its
+    fluxes are integrated by the trapezoidal rule as the separate form's are, and only the mechanics are damped."""
+    from mbs_models.flux_trapezoid import new_state
+    return new_state(spectral_radius(protocol, kernel_form=True))

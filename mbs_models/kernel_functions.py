@@ -152,7 +152,7 @@ class StepHookStopped(RuntimeError):
 
 
 def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: list, container=None,
-                               every: int = 600) -> tuple[Callable, Callable]:
+                               every: int = 600, state=None) -> tuple[Callable, Callable]:
     """(forceUserFunction, jacobianUserFunction) of an ObjectGenericODE2 over the flux form's coordinates.
 
     ``rotor_voltage`` : the float64 array (3,) of the rotor voltages [V], passed to the kernel at every call
@@ -162,12 +162,14 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
         returns False (the run's watchdog: non-finite state, an interrupt, the progress display), so no pre-step
         is needed;
     ``container`` : an ``exudyn.MatrixContainer`` to return the Jacobian in (filled from one reused array
-        by the kernel, handed over without converting a numpy array or a list), or None to return the array."""
+        by the kernel, handed over without converting a numpy array or a list), or None to return the array;
+    ``state`` : the kernels' state array when they were generated with ``trapezoid`` (mbs_models.flux_trapezoid)."""
     force, jacobian = kernels.force, kernels.jacobian
     size = kernels.layout["size"]
     import numpy as np
     matrix = np.zeros((size, size))
     tail = (*kernels.arguments, rotor_voltage)  # the runtime floats and the voltage array, bound once
+    tail += (state,) if state is not None else ()
     period = max(1, every // 2)  # the Jacobian is called once a step, the force twice
     counter = [period]
 

@@ -47,6 +47,7 @@ from .codegen import Writer as _Writer
 from .codegen import assemble as _assemble
 from .codegen import literal as _lit
 from .codegen import merge as _merge
+from . import flux_trapezoid as _flux_trapezoid
 from .kernel_cache import (AUTO_ENVIRONMENT, BACKENDS, KERNEL_CHOICES, cache_directory, load_source,  # noqa: F401
                            numba_available, resolve_backend)
 from .kernel_laws import (MODIFIER_KINDS, SHAPE_KINDS, SUN_TORQUE_KINDS, WAVEFORM_KINDS,  # noqa: F401
@@ -397,7 +398,8 @@ def flux_form_layout(desc: dict, own_rotor: bool = False) -> dict[str, int]:
     return {"stage_size": m, "rotor": rotor, "fluxes": fluxes, "size": fluxes + 6}
 
 
-def flux_form_source(desc: dict, own_rotor: bool = False) -> tuple[str, dict[str, tuple[int, tuple[int, ...]]]]:
+def flux_form_source(desc: dict, own_rotor: bool = False, trapezoid: bool = False
+                     ) -> tuple[str, dict[str, tuple[int, tuple[int, ...]]]]:
     """The flux form's kernels: the stage's meshes, T_em and the machine's flux equations in one connector
     whose last six coordinates z carry the fluxes as velocities (ż = ψ, mass matrix 1 on them), so that Exudyn
     integrates dψ/dt = v − R L(θ)⁻¹ψ (eq. (6)) as the accelerations of z in the same Newton iteration as the
@@ -409,6 +411,10 @@ def flux_form_source(desc: dict, own_rotor: bool = False) -> tuple[str, dict[str
     * ``jacobian(t, q.., v.., f_ode2, f_ode2_t, *runtime, vr, J)`` fills the M×M array J with the meshes' part,
       −f_ode2 P ∂T/∂θ and −f_ode2_t ∂T/∂ψ on the rotor's row, f_ode2 P ∂(R i)/∂θ and f_ode2_t A(θ) on the flux
       rows (A = R L(θ)⁻¹).
+
+    ``trapezoid``: both take one more array after ``vr``, the state of :mod:`mbs_models.flux_trapezoid`, and the
+    flux rows return that module's g (the rates turned so that the damped generalized-α integrates ψ by the
+    trapezoidal rule), their Jacobian rows scaled by its c.
 
     The machine's formulas are written by the description's ``sun_torque["source"]``
     (:class:`electrical.machine_kernel.MachineSource`). Returns (source, arity for
@@ -433,9 +439,12 @@ def flux_form_source(desc: dict, own_rotor: bool = False) -> tuple[str, dict[str
     w(f"Qr = {forces[r]} + {torque_name}")
     forces[r] = "Qr"
     forces[f:f + 6] = machine.emit_flux_rates(w, fluxes, "vr")
+    if trapezoid:
+        forces[f:f + 6] = _flux_trapezoid.emit_flux_rows(w, forces[f:f + 6], "H")
     w("return (" + ", ".join(forces) + ",)")
     state = [f"q{j}" for j in range(size)] + [f"v{j}" for j in range(size)]
-    force = _assemble(tables, [("force", ["t"] + state + runtime + ["vr"], w.lines)])
+    arrays = ["vr", "H"] if trapezoid else ["vr"]
+    force = _assemble(tables, [("force", ["t"] + state + runtime + arrays, w.lines)])
 
     tables = []
     w = _Writer(tables)
@@ -449,16 +458,18 @@ def flux_form_source(desc: dict, own_rotor: bool = False) -> tuple[str, dict[str
     machine.emit_clarke(w, fluxes)
     dt_dth, dt_dpsi, d_ri, a_entries = machine.emit_jacobian_parts(w)
     p = _lit(machine.pole_pairs)
+    rows = _flux_trapezoid.emit_jacobian_scale(w, "H") + " * " if trapezoid else ""
     w(f"J[{r}, {r}] -= f_ode2 * {p} * {dt_dth}")
     for k in range(6):
         w(f"J[{r}, {f + k}] = -f_ode2_t * {dt_dpsi[k]}")
-        w(f"J[{f + k}, {r}] = f_ode2 * {p} * {d_ri[k]}")
+        w(f"J[{f + k}, {r}] = {rows}f_ode2 * {p} * {d_ri[k]}")
     for (k, j), value in a_entries.items():
-        w(f"J[{f + k}, {f + j}] = f_ode2_t * {value}")
+        w(f"J[{f + k}, {f + j}] = {rows}f_ode2_t * {value}")
     w("return 0.0")
-    jac = _assemble(tables, [("jacobian", ["t"] + state + ["f_ode2", "f_ode2_t"] + runtime + ["vr", "J"], w.lines)])
-    return _merge(force, jac), {"force": (1 + 2 * size + len(runtime), (1,)),
-                                "jacobian": (3 + 2 * size + len(runtime), (1, 2))}
+    jac = _assemble(tables, [("jacobian", ["t"] + state + ["f_ode2", "f_ode2_t"] + runtime + arrays + ["J"], w.lines)])
+    vectors = (1, 1) if trapezoid else (1,)
+    return _merge(force, jac), {"force": (1 + 2 * size + len(runtime), vectors),
+                                "jacobian": (3 + 2 * size + len(runtime), vectors + (2,))}
 
 
 def machine_description(machine: dict) -> dict:
@@ -501,11 +512,13 @@ def compile_parallel(desc: dict, backend: str = "numba") -> PairKernels:
                        arguments=tuple(parallel_runtime_arguments(desc).values()), path=path)
 
 
-def compile_flux_form(desc: dict, backend: str = "numba", own_rotor: bool = False) -> FluxFormKernels:
-    """Generate and load (:func:`mbs_models.kernel_cache.load_source`) the flux form's kernels of ``desc``."""
+def compile_flux_form(desc: dict, backend: str = "numba", own_rotor: bool = False,
+                      trapezoid: bool = False) -> FluxFormKernels:
+    """Generate and load (:func:`mbs_models.kernel_cache.load_source`) the flux form's kernels of ``desc``
+    (``trapezoid``: :func:`flux_form_source`'s)."""
     if backend not in BACKENDS:
         raise ParameterError("kernels", backend, "must be 'numba' or 'python'")
-    source, arity = flux_form_source(desc, own_rotor)
+    source, arity = flux_form_source(desc, own_rotor, trapezoid)
     functions, path = load_source(source, arity, backend)
     return FluxFormKernels(backend=backend, source=source, force=functions["force"], jacobian=functions["jacobian"],
                            layout=flux_form_layout(desc, own_rotor), arguments=tuple(runtime_arguments(desc).values()),

@@ -79,7 +79,7 @@ def add_sun_torque(mbs, items: PlanetaryStageItems, torque: Callable[[float, flo
 
 
 def attach_flux_form(mbs, items: PlanetaryStageItems, machine_description: dict, flux_node: int, rotor_voltage,
-                     rotor_node: int | None = None, hook: list | None = None) -> None:
+                     rotor_node: int | None = None, hook: list | None = None, flux_state=None) -> None:
     """Carry the generator's fluxes in the stage's mesh connector (the flux form, docs/model.md section 12): the
     connector's nodes become the stage's, then ``rotor_node`` (the generator rotor when it is not the sun),
     then ``flux_node`` (a NodeGenericODE2 of six coordinates whose velocities are the fluxes ψ [Wb]); its mass
@@ -92,8 +92,10 @@ def attach_flux_form(mbs, items: PlanetaryStageItems, machine_description: dict,
     ``rotor_voltage`` : the float64 array (3,) of rotor voltages [V] the kernel reads at every call.
     Needs a stage built with ``kernels=...`` (grouped connector, torsional or planar). ``hook`` (e.g.
     ``GeneratorItems.step_hook``; a new one if None, in ``items.extra['step_hook']``) is a one-element list for
-    the run's watchdog, called from the Jacobian function about every 300 steps: no pre-step. Call before
-    ``mbs.Assemble()``."""
+    the run's watchdog, called from the Jacobian function about every 300 steps: no pre-step.
+    ``flux_state`` (:func:`mbs_models.flux_trapezoid.new_state` of the run's ρ∞; ``GeneratorItems.flux_state``):
+    the fluxes are integrated by the trapezoidal rule while the mechanics keep the integrator's damping; None:
+    as the solver's ODE2 velocities (damped too). Call before ``mbs.Assemble()``."""
     import exudyn as exu
 
     from . import kernels as _kernels
@@ -109,9 +111,11 @@ def attach_flux_form(mbs, items: PlanetaryStageItems, machine_description: dict,
         desc = items.law.description(fidelity="planar")
         desc["ring_body"] = ring
     desc["sun_torque"] = machine_description
-    kern = _kernels.compile_flux_form(desc, current.backend, own_rotor=rotor_node is not None)
+    kern = _kernels.compile_flux_form(desc, current.backend, own_rotor=rotor_node is not None,
+                                      trapezoid=flux_state is not None)
     hook = hook if hook is not None else [None]
-    force, jacobian = _kernels.exudyn_flux_form_functions(kern, rotor_voltage, hook, exu.MatrixContainer())
+    force, jacobian = _kernels.exudyn_flux_form_functions(kern, rotor_voltage, hook, exu.MatrixContainer(),
+                                                          state=flux_state)
     connector = items.mesh_connectors[0]
     nodes = [int(nd) for nd in mbs.GetObjectParameter(connector, "nodeNumbers")]
     nodes += ([int(rotor_node)] if rotor_node is not None else []) + [int(flux_node)]

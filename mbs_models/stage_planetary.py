@@ -215,7 +215,7 @@ class PlanetaryModel:
         (:func:`mbs_models.stage.attach_flux_form`; ``generator``: coupling.generator's GeneratorItems)."""
         from .stage import attach_flux_form
         attach_flux_form(mbs, items, generator.torque_description, generator.flux_node, generator.rotor_voltage,
-                         hook=generator.step_hook)
+                         hook=generator.step_hook, flux_state=getattr(generator, "flux_state", None))
 
     def last_call(self, items):
         """The connector's record of its last call [t, q, q_t] (kernel path), or None."""

@@ -301,3 +301,96 @@ def test_auto_at_a_fine_step_runs_the_kernel_form_at_the_equivalent_circuits_ste
         assert sun_rpm == pytest.approx(circuit.speed * 60.0 / (2.0 * math.pi), rel=1e-6)
     for name, scale in (("T_em", 26.0), ("i_sa", np.abs(separate.series["i_sa"]).max())):
         assert np.abs(auto.series[name] - separate.series[name]).max() < 2e-3 * scale, name
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.3, 0.7])
+def test_trapezoidal_flux_state_integrates_the_fluxes_as_the_ode1_block(radius):
+    """With a flux state (mbs_models.flux_trapezoid) the kernel form's fluxes, the velocities of an ODE2 node under
+    a damped generalized-α, follow the trapezoidal rule that Exudyn applies to the separate form's ODE1 block: a
+    rotor on the machine's own connector through a load step (0.8 to 1 of rated torque, 50 ms) moves as the
+    readable ODE1 form to rounding (relative 1e-10), while without the state ψ takes the integrator's damping
+    and differs by the integration error (relative 1e-6 or more, except at ρ∞ 1, not tried)."""
+    import exudyn as exu
+    from exudyn.itemInterface import LoadCoordinate, MarkerNodeCoordinate, Node1D, ObjectRotationalMass1D
+
+    from coupling.generator import add_generator, add_machine_connector, initialize_flux_rates
+    from electrical.steady_state import initial_fluxes, speed_for_torque
+    from mbs_models.flux_trapezoid import new_state
+    gen, grid = PAPER.generator, PAPER.grid
+    start = speed_for_torque(gen, grid, -0.8 * gen.rated_torque)
+
+    def run(form, state):
+        mbs = exu.SystemContainer().AddSystem()
+        node = mbs.AddNode(Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0],
+                                  initialVelocities=[start.speed]))
+        mbs.AddObject(ObjectRotationalMass1D(nodeNumber=node, inertia=gen.rotor_inertia))
+        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
+        mbs.AddLoad(LoadCoordinate(markerNumber=marker, load=gen.rated_torque))
+        items = add_generator(mbs, gen, grid, int(node), 0, initial_fluxes=initial_fluxes(gen, grid, start),
+                              sensors=False, flux_equations=form, flux_state=new_state(radius) if state else None)
+        if form == "kernel":
+            add_machine_connector(mbs, items, "python")
+        mbs.Assemble()
+        initialize_flux_rates(mbs, items)
+        ss = exu.SimulationSettings()
+        ss.timeIntegration.numberOfSteps, ss.timeIntegration.endTime = 1250, 0.05
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.generalizedAlpha.spectralRadius = radius
+        ss.solution.file.write = False
+        ss.timeIntegration.newton.useModifiedNewton = False
+        ss.timeIntegration.newton.relativeTolerance = 1e-10
+        exu.SolveDynamic(mbs, ss, showHints=False)
+        speed = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t))
+        return speed, np.array(mbs.GetNodeOutput(items.flux_node, items.flux_output))
+
+    speed, psi = run("user_function", False)
+    for state, within in ((True, 1e-10), (False, None)):
+        speed_k, psi_k = run("kernel", state)
+        error = np.abs(psi_k - psi).max() / np.abs(psi).max()
+        if within is None:
+            assert error > 1e-6
+        else:
+            assert error < within and abs(speed_k - speed) < within * speed
+
+
+def test_trapezoidal_flux_rows_follow_their_recursion():
+    """The generated flux rows with a state (python backend), called as Exudyn calls them (at the start time,
+    then twice a step, the last call at the accepted state), against the recursion of mbs_models.flux_trapezoid
+    written out here: g = f at the start, then g₁ = c (f₁ + f₀) + p_a a₀ + p_g g₀ with
+    a₁ = ((f₀ + f₁)/2 − (1 − γ) a₀)/γ after each step, and the Jacobian's flux rows c times the rates'."""
+    from mbs_models.flux_trapezoid import generalized_alpha_parameters, new_state
+    desc, _, layout, *_ = _setup("torsional")
+    plain = K.compile_flux_form(desc, "python")
+    turned = K.compile_flux_form(desc, "python", trapezoid=True)
+    f, size = layout["fluxes"], layout["size"]
+    radius = 0.3
+    am, af, gamma = generalized_alpha_parameters(radius)
+    c = (1.0 - am) / (2.0 * gamma * (1.0 - af))
+    pa, pg = (am - (1.0 - am) * (1.0 - gamma) / gamma) / (1.0 - af), -af / (1.0 - af)
+    state, vr = new_state(radius), np.array([3.0, -1.0, -2.0])
+    rng = np.random.default_rng(5)
+    q0, v0 = _state(layout, "torsional")
+    f_prev = g_prev = a_prev = None
+    for step in range(4):
+        t = step * 4e-5
+        calls = 1 if step == 0 else 2
+        for call in range(calls):
+            q = np.array(q0) + 1e-4 * rng.standard_normal(size)
+            v = np.array(v0) + 1e-3 * rng.standard_normal(size)
+            rate = np.array(plain.force(t, *q, *v, *plain.arguments, vr)[f:f + 6])
+            got = np.array(turned.force(t, *q, *v, *turned.arguments, vr, state)[f:f + 6])
+            if step == 0:
+                expected = rate
+            else:
+                expected = c * (rate + f_prev) + pa * a_prev + pg * g_prev
+            assert np.allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(rate).max())
+            last = rate, got
+        if step == 0:
+            a_prev = last[0]
+        else:
+            a_prev = (0.5 * (f_prev + last[0]) - (1.0 - gamma) * a_prev) / gamma
+        f_prev, g_prev = last
+        jp, jt = np.zeros((size, size)), np.zeros((size, size))
+        plain.jacobian(t + 4e-5, *q, *v, 1.0, 0.5, *plain.arguments, vr, jp)
+        turned.jacobian(t + 4e-5, *q, *v, 1.0, 0.5, *turned.arguments, vr, state, jt)
+        assert np.allclose(jt[f:], c * jp[f:], rtol=1e-12, atol=0.0) and np.array_equal(jt[:f], jp[:f])
