@@ -139,6 +139,13 @@ def _time_fixed_parts(run_module, fixed: dict) -> None:
     del generator
 
 
+def _kernel_arrays(generator) -> tuple:
+    """The flux-form kernel's array arguments after the runtime floats: the rotor voltages, then the
+    trapezoidal flux state when the run has one (mbs_models.flux_trapezoid)."""
+    state = getattr(generator, "flux_state", None)
+    return (generator.rotor_voltage,) + ((state,) if state is not None else ())
+
+
 def _kernel_form_run(spec: dict, seconds: float, variant: str) -> dict:
     """One short kernel-form run in this process with the mesh connector's user functions as they are
     ('full'; 'counted' wraps them to count their calls and record their inputs), replaced by stand-ins that return a fixed result through the same crossing ('stand-in': Python
@@ -179,8 +186,7 @@ def _kernel_form_run(spec: dict, seconds: float, variant: str) -> dict:
         q0, v0 = [0.0] * size, [0.0] * size
         f0 = kern.layout["fluxes"]
         v0[f0:] = list(mbs.GetNodeParameter(items.generator.flux_node, "initialCoordinates_t"))
-        voltage = items.generator.rotor_voltage
-        fixed = tuple(kern.force(0.0, *q0, *v0, *kern.arguments, voltage))
+        fixed = tuple(kern.force(0.0, *q0, *v0, *kern.arguments, *_kernel_arrays(items.generator)))
         # constant forces have a zero Jacobian: the stand-in stays consistent, so Newton still takes one
         # iteration, and a matrix of the same size crosses into Exudyn as in the full run
         def stand_ins(result):
@@ -216,7 +222,7 @@ def _kernel_form_run(spec: dict, seconds: float, variant: str) -> dict:
     steps = int(it.currentStepIndex) - 1
     return {"us_per_step": 1e6 * wall / steps, "newton_per_step": int(it.newtonStepsCount) / steps,
             "calls_per_step": {k: v / steps for k, v in calls.items()}, "recorded": recorded,
-            "functions": {"force": force, "jacobian": jacobian}, "kernels": kern, "voltage": items.generator.rotor_voltage}
+            "functions": {"force": force, "jacobian": jacobian}, "kernels": kern, "voltage": _kernel_arrays(items.generator)}
 
 
 def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict:
@@ -251,10 +257,10 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
             start = time.perf_counter()
             if name == "force":
                 for (_m, t, _i, q, q_t) in args_list:
-                    kern.force(t, *q, *q_t, *kern.arguments, voltage)
+                    kern.force(t, *q, *q_t, *kern.arguments, *voltage)
             else:
                 for (_m, t, _i, q, q_t, a, b) in args_list:
-                    kern.jacobian(t, *q, *q_t, a, b, *kern.arguments, voltage, matrix)
+                    kern.jacobian(t, *q, *q_t, a, b, *kern.arguments, *voltage, matrix)
             best = min(best, (time.perf_counter() - start) / len(args_list))
         body[name] = 1e6 * best * last["calls_per_step"][name]
     crossings = med["stand-in x2"] - med["stand-in"]

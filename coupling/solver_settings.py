@@ -1,59 +1,50 @@
 """Which form the flux equations take in a run, and the solver settings that go with it (docs/model.md
 section 12). The choices were made on evidence: the largest line error against h = 1e-5 s over the loads,
-a tooth fault and the fidelities (README, convergence table; ``benchmarks/integrator_study.py``).
+a tooth fault, the fidelities and the GRC chain (README, "The fluxes inside the kernel";
+``benchmarks/flux_form_study.py``, ``benchmarks/integrator_study.py``).
 
 * 'kernel' (:func:`mbs_models.stage.attach_flux_form`): the six fluxes are the velocities of an ODE2 node that
-  the stage's mesh connector carries; one compiled call returns the mesh forces, T_em and dψ/dt, with a full
-  analytic Jacobian; no pre-step. The integrator's numerical damping then also acts on ψ.
+  the stage's mesh connector carries; one compiled call returns the mesh forces, T_em and the flux rows, with
+  a full analytic Jacobian; one Newton iteration a step, no pre-step. The flux rows are the rates turned so
+  that the generalized-α update of ψ is the trapezoidal rule (:mod:`mbs_models.flux_trapezoid`, the run's
+  :func:`flux_integration_state`): only the mechanics take the numerical damping of ρ∞.
 * 'separate': the flux equations as their own ODE1 block (the fast profile's 'matrix' form set once per step,
-  or the reference profile's user function). Exudyn's GeneralizedAlpha integrates ODE1 coordinates by the
-  trapezoidal rule whatever ρ∞ (measured: y' = λy and a forced one give the trapezoidal rule's numbers at ρ∞ 0.3
-  and 1), so there ψ is undamped while the mechanics are damped; one ρ∞ cannot give the kernel form that.
+  or the reference profile's user function), which Exudyn's GeneralizedAlpha integrates by the trapezoidal
+  rule whatever ρ∞ (``benchmarks/flux_integration_schemes.py``).
 
-'auto' takes the kernel form where it is proven within 0.2 dB of h = 1e-5 s in every case of the study: at
-steps of 2e-5 s or finer (:data:`AUTO_KERNEL_MAX_STEP`), on both fidelities, and the separate form at the
-default 4e-5 s.
+'auto' takes the kernel form on both fidelities (:data:`AUTO_KERNEL_FIDELITIES`), where it is proven as close
+to h = 1e-5 s as the separate form, at about half its cost.
 """
 from __future__ import annotations
 
 from .protocol import FLUX_EQUATIONS, RunProtocol  # noqa: F401  (the choices)
 # the separate ODE1 form: ρ∞ 0.3 had the smallest largest line error over loads 0.25, 0.5, 1 and a fault
 SEPARATE_SPECTRAL_RADIUS = 0.3
-# the kernel form: ψ is an ODE2 velocity, damped by the integrator too. benchmarks/flux_form_study.py at 4e-5 s,
-# largest line error against h = 1e-5 s over loads 0, 0.25, 0.5, 0.75, 1 and a tooth fault: ρ∞ 0.5 0.30 dB,
-# 0.7 0.26 dB, 0.8 0.31, 0.9 0.33, 0.95 0.34, 1 0.34 (the separate form at 0.3: 0.18 dB); 0.7 has the smallest,
-# but no ρ∞ keeps every load within 0.2 dB (3 f_m in T_em at 50 and 75 % load), so at 4e-5 s the kernel form
-# is not 'auto''s choice. At 2e-5 s ρ∞ 0.7 again has the smallest largest error (0.064 dB; 0.3: 0.100, 1: the
-# planar run diverged). At h = 1e-5 s both forms agree within 0.006 dB: the difference is the step.
-KERNEL_SPECTRAL_RADIUS = 0.7
+# the kernel form, ψ by the trapezoidal rule. benchmarks/flux_form_study.py at 4e-5 s, largest line error against
+# h = 1e-5 s over loads 0.25, 0.5, 0.75, 1, a tooth fault and the planar fidelity (no load: lines at the floor):
+# ρ∞ 0 0.18 dB, 0.15 0.15, 0.3 0.18, 0.5 0.35, 0.7 0.29 (the separate form at 0.3: 0.18); the GRC chain 1.02,
+# 0.67, 0.62, 0.43, 0.22 (separate: 0.62), within 0.2 dB at no ρ∞ up to 0.7, nor in the separate form. 0.3 keeps
+# every case within 0.012 dB of the separate form's line table (the chain 0.035) and the chain at its 0.62;
+# 0.15 would gain 0.03 dB on the paper's cases and lose 0.05 on the chain. (With ψ as plain ODE2 velocities,
+# damped too, no ρ∞ kept every case within 0.2 dB: 0.26 dB at best, at 0.7.)
+KERNEL_SPECTRAL_RADIUS = 0.3
 # the kernel form's full Jacobian converges in one Newton iteration; 1e-6 instead of 1e-4 changed no line
 # by more than 0.001 dB (50 % load) for 5 % more iterations at 4e-5 s, and at 2e-5 s none (full and 25 % load,
-# planar, GRC chain) for 1.03-1.99 iterations a step instead of 1.00-1.10
+# planar, GRC chain) for 1.03-1.99 iterations a step instead of 1.00-1.10 (ψ as ODE2 velocities)
 KERNEL_RELATIVE_TOLERANCE = 1e-4
-# 'auto' takes the kernel form at every step for these fidelities: none, as at the default 4e-5 s no ρ∞ keeps
-# every case within 0.2 dB (above)
-AUTO_KERNEL_FIDELITIES: tuple[str, ...] = ()
-# ... and at steps of this [s] or finer on every fidelity. benchmarks/flux_form_study.py, kernel form, ρ∞ 0.7,
-# relative tolerance 1e-4, at 2e-5 s (the output decimated to 25 kHz): largest line error against h = 1e-5 s
-# 0.064 dB over loads 0-1, the tooth fault, the planar fidelity and the GRC chain (ρ∞ 0.3: 0.100; ρ∞ 1: the planar
-# run diverged; tolerance 1e-6: the same errors for up to twice the Newton iterations), and at 1e-5 s within
-# 0.006 dB of the separate form; its whole process costs 0.6-0.7 times the separate form's at the same step.
-# At the default step the separate form stays: the kernel form at 2e-5 s costs 1.0-1.3 times the separate form
-# at 4e-5 s (README), not less.
-AUTO_KERNEL_MAX_STEP = 2e-5
+# 'auto' takes the kernel form for these fidelities (at any step; the chains are torsional)
+AUTO_KERNEL_FIDELITIES: tuple[str, ...] = ("torsional", "planar")
 
 
 def flux_form_chosen(protocol: RunProtocol, fidelity: str) -> bool:
     """True when the run's fluxes go into the stage's kernel: ``protocol.flux_equations`` 'kernel', or 'auto'
-    where the kernel form is proven (a step of :data:`AUTO_KERNEL_MAX_STEP` or finer, or a fidelity in
-    :data:`AUTO_KERNEL_FIDELITIES`), with the fast profile and the implicit solver (the caller also needs the
-    stage's kernels and the generator on the sun)."""
+    for a fidelity where the kernel form is proven (:data:`AUTO_KERNEL_FIDELITIES`), with the fast profile and
+    the implicit solver (the caller also needs the stage's kernels; a generator behind a shaft gets a
+    connector of its own)."""
     choice = getattr(protocol, "flux_equations", "auto")
     if protocol.solver_profile != "fast" or protocol.solver != "generalized_alpha" or choice == "separate":
         return False
-    # the relative margin: a step given as 1 / 50 kHz is 2e-5 s to rounding
-    return (choice == "kernel" or fidelity in AUTO_KERNEL_FIDELITIES
-            or protocol.step <= AUTO_KERNEL_MAX_STEP * (1.0 + 1e-9))
+    return choice == "kernel" or fidelity in AUTO_KERNEL_FIDELITIES
 
 
 def spectral_radius(protocol: RunProtocol, kernel_form: bool) -> float:

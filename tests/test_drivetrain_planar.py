@@ -251,7 +251,8 @@ def test_a_planar_run_at_large_angles_converges_with_that_tolerance(monkeypatch)
     from mbs_models.kinematics import absolute_angle_newton_tolerance
     sun_angle = _carrier_turns_on(monkeypatch, 340)
     params = load_config(PLANAR_BEARINGS)
-    protocol = RunProtocol(settle_time=0.02, record_time=0.04, resolution=25.0)
+    # the separate flux equations, as in that run (the kernel form's Newton stops on its relative tolerance)
+    protocol = RunProtocol(settle_time=0.02, record_time=0.04, resolution=25.0, flux_equations="separate")
     with pytest.raises(RunDiverged, match="Newton did not converge"):
         run_drivetrain(params, dataclasses.replace(protocol, newton_absolute_tolerance=1e-4))
     import exudyn as exu

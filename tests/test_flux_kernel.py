@@ -264,17 +264,15 @@ def test_kernel_form_line_table_within_its_stated_error():
     assert worst < 0.3
 
 
-def test_auto_takes_the_kernel_form_only_where_it_is_proven():
-    """'auto' keeps the separate form at the default 4e-5 s and takes the kernel form at 2e-5 s or finer (the
-    study: within 0.064 dB of h = 1e-5 s in every case there), on both fidelities; an explicit choice, the
-    reference profile and the explicit solver are not overridden."""
+def test_auto_takes_the_kernel_form_where_it_is_proven():
+    """'auto' takes the kernel form (ψ by the trapezoidal rule) on both fidelities at the default step and finer
+    ones (the study: as close to h = 1e-5 s as the separate form, within 0.012 dB of its line table); an
+    explicit choice, the reference profile and the explicit solver are not overridden."""
     from coupling.protocol import RunProtocol
-    from coupling.solver_settings import AUTO_KERNEL_MAX_STEP, flux_form_chosen
-    assert AUTO_KERNEL_MAX_STEP == 2e-5
+    from coupling.solver_settings import AUTO_KERNEL_FIDELITIES, flux_form_chosen
+    assert set(AUTO_KERNEL_FIDELITIES) == {"torsional", "planar"}
     for fidelity in ("torsional", "planar"):
-        assert not flux_form_chosen(RunProtocol(), fidelity)
-        assert not flux_form_chosen(RunProtocol(step=2.5e-5, sample_rate=40000.0), fidelity)
-        for step, rate in ((2e-5, 25000.0), (1.0 / 50000.0, 50000.0), (1e-5, 25000.0)):
+        for step, rate in ((4e-5, 25000.0), (2e-5, 25000.0), (1.0 / 50000.0, 50000.0), (1e-5, 25000.0)):
             assert flux_form_chosen(RunProtocol(step=step, sample_rate=rate), fidelity)
             assert not flux_form_chosen(RunProtocol(step=step, sample_rate=rate, flux_equations="separate"), fidelity)
             assert not flux_form_chosen(RunProtocol(step=step, sample_rate=rate, solver_profile="reference"), fidelity)
@@ -282,8 +280,8 @@ def test_auto_takes_the_kernel_form_only_where_it_is_proven():
         assert flux_form_chosen(RunProtocol(flux_equations="kernel"), fidelity)
 
 
-def test_auto_at_a_fine_step_runs_the_kernel_form_at_the_equivalent_circuits_steady_state():
-    """A run at 2e-5 s with 'auto' carries the fluxes in the kernel (one Newton iteration a step) and holds the
+def test_auto_runs_the_kernel_form_at_the_equivalent_circuits_steady_state():
+    """A run with 'auto' (here at 2e-5 s) carries the fluxes in the kernel (one Newton iteration a step) and holds the
     steady state of the equivalent circuit (electrical.steady_state.speed_for_torque at the rated load: the
     generator's mean T_em balances the drive, at the circuit's slip), as the separate form at the same step
     does; their torque and current agree to the integration error."""

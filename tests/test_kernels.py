@@ -487,7 +487,9 @@ def test_kernel_backends_give_the_readable_fast_path_run():
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain
     params = get_preset("daneshi_far_2012")
-    runs = {k: run_drivetrain(params, RunProtocol(settle_time=0.0, record_time=0.2, resolution=5.0, kernels=k))
+    # the separate flux equations on every backend ('none' has no kernel to carry the fluxes)
+    runs = {k: run_drivetrain(params, RunProtocol(settle_time=0.0, record_time=0.2, resolution=5.0, kernels=k,
+                                                  flux_equations="separate"))
             for k in (("numba", "python", "none") if K.numba_available() else ("python", "none"))}
     assert {k: r.metadata["solver_statistics"]["kernels"] for k, r in runs.items()} == {k: k for k in runs}
     base = runs["none"].series
@@ -559,7 +561,7 @@ def test_planar_drive_train_with_the_kernel_equals_the_readable_one():
     from coupling.run import run_drivetrain
     params = get_preset("daneshi_far_2012")
     runs = {k: run_drivetrain(params, RunProtocol(settle_time=0.0, record_time=0.1, resolution=10.0, kernels=k,
-                                                  search_hz=5.0), fidelity="planar")
+                                                  search_hz=5.0, flux_equations="separate"), fidelity="planar")
             for k in ("auto", "none")}
     assert runs["none"].metadata["solver_statistics"]["kernels"] == "none"
     assert runs["auto"].metadata["solver_statistics"]["kernels"] in ("numba", "python")
