@@ -3,8 +3,10 @@ and spectral radius ρ∞, at the loads 0, 0.25, 0.5, 0.75, 1, with a tooth faul
 the GRC chain (examples/grc_750kw.toml).
 
 For every case the reference is a run at h = 1e-5 s (the separate flux equations, ρ∞ 0.6, as the earlier
-study; planar: the kernel form with Newton's relative tolerance 1e-8, because the separate form's numerical
-Jacobian costs 0.3 ms a step there); each candidate (form, ρ∞) runs at the default step 4e-5 s. The figure is the
+study; planar: the kernel form, its ψ then as plain ODE2 velocities, with Newton's relative tolerance 1e-8,
+because the separate form's numerical Jacobian cost 0.3 ms a step there); each candidate (form, ρ∞) runs at
+the default step 4e-5 s or ``--candidate-step``. The kernel form's runs are marked "flux_integration":
+"trapezoidal" (mbs_models.flux_trapezoid) or, the file's older ones, "velocity". The figure is the
 largest |level difference| over the lines the reference holds 20 dB or more above their floor (at no load the
 mesh harmonics of T_em sit at the numerical floor, -298 dB) [dB]. Runs go one after the other (the machine is shared).
 
@@ -76,7 +78,11 @@ def run(case: str, step: float, form: str, radius: float, relative_tolerance: fl
         setattr(rule_module, rule, saved[0])
         solver_settings.KERNEL_RELATIVE_TOLERANCE = saved[1]
     st = result.metadata["solver_statistics"]
-    return {"case": case, "step": step, "form": form, "spectral_radius": radius, "relative_tolerance": relative_tolerance,
+    # the kernel form's fluxes go by the trapezoidal rule (mbs_models.flux_trapezoid); the file's older kernel
+    # runs, "velocity", integrated them as plain ODE2 velocities, damped by ρ∞ too
+    integration = {"flux_integration": "trapezoidal"} if form == "kernel" else {}
+    return {"case": case, "step": step, "form": form, **integration, "spectral_radius": radius,
+            "relative_tolerance": relative_tolerance,
             "wall_s": wall, "us_per_step": 1e6 * st["solve_wall_s"] / st["steps"],
             "newton_per_step": st["newton_iterations"] / st["steps"],
             "lines": {f"{l.signal} {l.name}": l.level_db for l in result.lines if l.resolved},
@@ -138,6 +144,7 @@ def main() -> int:
             except RunDiverged as error:  # recorded, not fatal: the study goes on
                 print(f"  {form:8s} rho {radius:.2f}: diverged ({error})", flush=True)
                 out.append({"case": case, "step": args.candidate_step, "form": form, "spectral_radius": radius,
+                            **({"flux_integration": "trapezoidal"} if form == "kernel" else {}),
                             "diverged": str(error),
                             "relative_tolerance": tol[0] if tol else None, "lines": {}, "worst_db": float("inf"),
                             "worst_line": "diverged"})
@@ -168,7 +175,8 @@ def print_table(rows: list[dict]) -> int:
         tol = r.get("relative_tolerance") or (KERNEL_RELATIVE_TOLERANCE if r["form"] == "kernel" else 0.0)
         step = r.get("step") or 4e-5
         step = 4e-5 if r["case"] == "grc_2e-5" else step
-        return -step, r["form"], r["spectral_radius"], tol if tol != KERNEL_RELATIVE_TOLERANCE else 0.0
+        form = r["form"] + (" (ψ as velocities)" if r.get("flux_integration") == "velocity" else "")
+        return -step, form, r["spectral_radius"], tol if tol != KERNEL_RELATIVE_TOLERANCE else 0.0
     forms = sorted({key(r) for r in rows if not r.get("reference")})
     print("| case | " + " | ".join(f"{f} ρ∞ {rho:g}" + (f", tol {tol:g}" if tol else "") + ("" if -h == 4e-5 else f", {-h:g} s")
                                    for h, f, rho, tol in forms) + " |")

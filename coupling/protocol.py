@@ -56,8 +56,9 @@ class RunProtocol:
         Jacobians, modified Newton: the readable path to copy and extend. 'fast': the same equations,
         arranged for speed: T_em applied inside the mesh connector's call, the connector's analytic
         Jacobian, a Jacobian every step (two Newton iterations per step instead of five), and the flux
-        equations as a matrix set once per step (``add_generator(flux_equations='matrix')``). Its line
-        table equals the reference path's within 0.01 dB (0.001 dB measured at full load, 1 s + 10 s;
+        equations in the compiled kernel (one iteration a step; ``flux_equations``) or, separate, as a
+        matrix set once per step (``add_generator(flux_equations='matrix')``). Its line table equals the
+        reference path's within 0.01 dB (0.001 dB measured at full load, 1 s + 10 s, separate;
         tests/test_drivetrain.py; README). It takes
         effect with the torsional stage and the generalized-alpha solver; otherwise the run uses the
         reference path (the planar stage's with a Jacobian every step: modified Newton reusing one left a
@@ -69,9 +70,9 @@ class RunProtocol:
         user's stiffness function has no kernel and runs on the readable functions whatever is chosen
     flux_equations : 'auto' (default), 'kernel' or 'separate': the fluxes inside the stage's compiled mesh
         kernel (fast profile, generated kernels, generator on the sun; one Newton iteration a step, no pre-step)
-        or as their own ODE1 block; 'auto' takes the kernel form where it is proven within 0.2 dB of h = 1e-5 s
-        in every case: at steps of 2e-5 s or finer (0.064 dB there), and the separate form at the default 4e-5 s
-        (where the kernel form reaches 0.26 dB at 50 % load; docs/model.md section 12.5)
+        or as their own ODE1 block; 'auto' takes the kernel form (its ψ by the trapezoidal rule, as the ODE1
+        block's: as close to h = 1e-5 s as the separate form, at about two thirds of its time; docs/model.md
+        section 12.5) wherever it can be built, else the separate form
     fault_lines : 'auto' (default): the line table lists the fault lines of the kinds of fault the run has
         (:mod:`coupling.fault_lines`); 'all': every family's, also in a healthy run (for comparison)
     """

@@ -70,8 +70,8 @@ def add_protocol_arguments(parser) -> None:
                         help="time integrator: 'generalized_alpha' (implicit, numerically damped; default) or "
                              "'rk44' (explicit Runge-Kutta; needs a much smaller --step for the stiff meshes)")
     parser.add_argument("--solver-profile", choices=SOLVER_PROFILES, default=defaults.solver_profile,
-                        help="'fast' (default): fused user functions, analytic mesh Jacobian, flux equations "
-                             "as a matrix per step; 'reference': one Python user function per model part "
+                        help="'fast' (default): fused user functions, analytic mesh Jacobian, the flux equations "
+                             "in the compiled kernel (--flux-equations); 'reference': one Python user function per model part "
                              "(the readable path); their line tables agree within 0.01 dB (0.001 dB measured on the full-load case, 1 s + 10 s; README)")
     parser.add_argument("--kernels", choices=KERNEL_CHOICES, default=defaults.kernels,
                         help="how the fast profile evaluates the mesh law: 'auto' (default: generated kernels "
@@ -79,10 +79,10 @@ def add_protocol_arguments(parser) -> None:
                              "'none' (the readable Python functions)")
     parser.add_argument("--flux-equations", choices=("auto", "kernel", "separate"), default=defaults.flux_equations,
                         help="'kernel': the generator's fluxes inside the compiled mesh kernel (one Newton "
-                             "iteration a step, about half the time; its line table is within 0.26 dB of "
-                             "h = 1e-5 s, the default's within 0.18, README); 'separate': the flux equations "
-                             "as their own block; 'auto' (default): the kernel form at --step 2e-5 s or finer "
-                             "(within 0.07 dB there), else 'separate'")
+                             "iteration a step, ψ by the trapezoidal rule, about two thirds of the time; its "
+                             "line table within 0.012 dB of 'separate', README); 'separate': the flux equations "
+                             "as their own block; 'auto' (default): 'kernel' where it can be built, else "
+                             "'separate'")
     parser.add_argument("--current-order", type=int, default=defaults.current_order,
                         help="highest order |n|+|p|+|q| of the eq. (36) stator-current sidebands "
                              f"fs ± n f_sg ± p f_p ± q f_m in the line table (default {defaults.current_order})")
