@@ -198,10 +198,10 @@ def stage_ratio(items):
     return items.law.rb_2 / items.law.rb_1
 
 
-def test_machine_alone_connector_runs_as_the_separate_generator():
-    """The machine's own connector (coupling.generator.add_machine_connector: T_em and eq. (6) on a Node1D
-    rotor, analytic Jacobian) against the readable user-function form on a rotor driven at a constant torque:
-    the same speed and fluxes after 50 ms."""
+def _machine_alone_run(form, load, state=None, radius=None, modified_newton=False, relative_tolerance=None):
+    """A Node1D rotor started at the steady state of 0.8 of rated torque, driven by ``load`` times it, on the
+    machine alone (``form`` 'user_function', or 'kernel' on its own connector, with ``state`` a flux state),
+    1250 steps over 50 ms: (speed [rad/s], ψ [Wb]) at the end."""
     import exudyn as exu
     from exudyn.itemInterface import LoadCoordinate, MarkerNodeCoordinate, Node1D, ObjectRotationalMass1D
 
@@ -209,27 +209,37 @@ def test_machine_alone_connector_runs_as_the_separate_generator():
     from electrical.steady_state import initial_fluxes, speed_for_torque
     gen, grid = PAPER.generator, PAPER.grid
     start = speed_for_torque(gen, grid, -0.8 * gen.rated_torque)
-    out = []
-    for form in ("user_function", "kernel"):
-        mbs = exu.SystemContainer().AddSystem()
-        node = mbs.AddNode(Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[start.speed]))
-        mbs.AddObject(ObjectRotationalMass1D(nodeNumber=node, inertia=gen.rotor_inertia))
-        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
-        mbs.AddLoad(LoadCoordinate(markerNumber=marker, load=0.8 * gen.rated_torque))
-        items = add_generator(mbs, gen, grid, int(node), 0, initial_fluxes=initial_fluxes(gen, grid, start),
-                              sensors=False, flux_equations=form)
-        if form == "kernel":
-            add_machine_connector(mbs, items, "python")
-        mbs.Assemble()
-        initialize_flux_rates(mbs, items)
-        ss = exu.SimulationSettings()
-        ss.timeIntegration.numberOfSteps, ss.timeIntegration.endTime = 1250, 0.05
-        ss.timeIntegration.verboseMode = 0
-        ss.solution.file.write = False
-        ss.timeIntegration.newton.useModifiedNewton = form == "user_function"
-        exu.SolveDynamic(mbs, ss, showHints=False)
-        psi = mbs.GetNodeOutput(items.flux_node, items.flux_output)
-        out.append((float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t)), np.array(psi)))
+    mbs = exu.SystemContainer().AddSystem()
+    node = mbs.AddNode(Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0], initialVelocities=[start.speed]))
+    mbs.AddObject(ObjectRotationalMass1D(nodeNumber=node, inertia=gen.rotor_inertia))
+    marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
+    mbs.AddLoad(LoadCoordinate(markerNumber=marker, load=load * gen.rated_torque))
+    items = add_generator(mbs, gen, grid, int(node), 0, initial_fluxes=initial_fluxes(gen, grid, start),
+                          sensors=False, flux_equations=form, flux_state=state)
+    if form == "kernel":
+        add_machine_connector(mbs, items, "python")
+    mbs.Assemble()
+    initialize_flux_rates(mbs, items)
+    ss = exu.SimulationSettings()
+    ss.timeIntegration.numberOfSteps, ss.timeIntegration.endTime = 1250, 0.05
+    ss.timeIntegration.verboseMode = 0
+    if radius is not None:
+        ss.timeIntegration.generalizedAlpha.spectralRadius = radius
+    if relative_tolerance is not None:
+        ss.timeIntegration.newton.relativeTolerance = relative_tolerance
+    ss.solution.file.write = False
+    ss.timeIntegration.newton.useModifiedNewton = modified_newton
+    exu.SolveDynamic(mbs, ss, showHints=False)
+    speed = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t))
+    return speed, np.array(mbs.GetNodeOutput(items.flux_node, items.flux_output))
+
+
+def test_machine_alone_connector_runs_as_the_separate_generator():
+    """The machine's own connector (coupling.generator.add_machine_connector: T_em and eq. (6) on a Node1D
+    rotor, analytic Jacobian) against the readable user-function form on a rotor driven at a constant torque:
+    the same speed and fluxes after 50 ms."""
+    out = [_machine_alone_run(form, 0.8, modified_newton=form == "user_function")
+           for form in ("user_function", "kernel")]
     assert out[1][0] == pytest.approx(out[0][0], rel=1e-6)
     assert np.allclose(out[1][1], out[0][1], rtol=0, atol=2e-4 * np.abs(out[0][1]).max())
 
@@ -255,13 +265,13 @@ def test_kernel_form_run_equals_the_separate_form():
 
 @pytest.mark.slow
 def test_kernel_form_line_table_within_its_stated_error():
-    """The full case (1 s + 10 s): the kernel form's line table within 0.3 dB of the default's (the study:
-    0.16 dB from h = 1e-5 s at full load, the default 0.18)."""
+    """The full case (1 s + 10 s): the kernel form's line table (ψ by the trapezoidal rule) within 0.05 dB of
+    the separate form's (the study: 0.012 dB at full load; both 0.18 dB from h = 1e-5 s)."""
     kernel = _paper_run("kernel", 1.0, 10.0)
     separate = _paper_run("separate", 1.0, 10.0)
     levels = {(l.signal, l.name): l.level_db for l in separate.lines}
     worst = max(abs(l.level_db - levels[(l.signal, l.name)]) for l in kernel.lines if (l.signal, l.name) in levels)
-    assert worst < 0.3
+    assert worst < 0.05
 
 
 def test_auto_takes_the_kernel_form_where_it_is_proven():
@@ -308,38 +318,11 @@ def test_trapezoidal_flux_state_integrates_the_fluxes_as_the_ode1_block(radius):
     rotor on the machine's own connector through a load step (0.8 to 1 of rated torque, 50 ms) moves as the
     readable ODE1 form to rounding (relative 1e-10), while without the state ψ takes the integrator's damping
     and differs by the integration error (relative 1e-6 or more, except at ρ∞ 1, not tried)."""
-    import exudyn as exu
-    from exudyn.itemInterface import LoadCoordinate, MarkerNodeCoordinate, Node1D, ObjectRotationalMass1D
-
-    from coupling.generator import add_generator, add_machine_connector, initialize_flux_rates
-    from electrical.steady_state import initial_fluxes, speed_for_torque
     from mbs_models.flux_trapezoid import new_state
-    gen, grid = PAPER.generator, PAPER.grid
-    start = speed_for_torque(gen, grid, -0.8 * gen.rated_torque)
 
     def run(form, state):
-        mbs = exu.SystemContainer().AddSystem()
-        node = mbs.AddNode(Node1D(referenceCoordinates=[0.0], initialCoordinates=[0.0],
-                                  initialVelocities=[start.speed]))
-        mbs.AddObject(ObjectRotationalMass1D(nodeNumber=node, inertia=gen.rotor_inertia))
-        marker = mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=node, coordinate=0))
-        mbs.AddLoad(LoadCoordinate(markerNumber=marker, load=gen.rated_torque))
-        items = add_generator(mbs, gen, grid, int(node), 0, initial_fluxes=initial_fluxes(gen, grid, start),
-                              sensors=False, flux_equations=form, flux_state=new_state(radius) if state else None)
-        if form == "kernel":
-            add_machine_connector(mbs, items, "python")
-        mbs.Assemble()
-        initialize_flux_rates(mbs, items)
-        ss = exu.SimulationSettings()
-        ss.timeIntegration.numberOfSteps, ss.timeIntegration.endTime = 1250, 0.05
-        ss.timeIntegration.verboseMode = 0
-        ss.timeIntegration.generalizedAlpha.spectralRadius = radius
-        ss.solution.file.write = False
-        ss.timeIntegration.newton.useModifiedNewton = False
-        ss.timeIntegration.newton.relativeTolerance = 1e-10
-        exu.SolveDynamic(mbs, ss, showHints=False)
-        speed = float(mbs.GetNodeOutput(node, exu.OutputVariableType.Coordinates_t))
-        return speed, np.array(mbs.GetNodeOutput(items.flux_node, items.flux_output))
+        return _machine_alone_run(form, 1.0, new_state(radius) if state else None, radius,
+                                  relative_tolerance=1e-10)
 
     speed, psi = run("user_function", False)
     for state, within in ((True, 1e-10), (False, None)):
