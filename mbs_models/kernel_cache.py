@@ -6,6 +6,9 @@ numba (``'numba'``). For numba it is written once to the user's cache directory 
 ``gearsig_kernel_<sha256 of its text>.py`` with a trailer that compiles its functions with
 ``numba.njit(signature, cache=True)``, so that numba's own on-disk cache (next to the file, in
 ``__pycache__``) serves the next process the machine code instead of compiling it again (about 2 s a law).
+Before that, :func:`mbs_models.kernel_aot.load` tries the same functions compiled ahead of time into an
+extension module, which loads without importing numba (0.6 s a process); numba's JIT cache serves where that
+path is off or unavailable.
 
 Safety of the cache (a cached module is code that the next run executes):
 
@@ -29,6 +32,7 @@ import tempfile
 import types
 from typing import Any, Callable
 
+from . import kernel_aot
 from .validation import ParameterError
 
 BACKENDS = ("numba", "python")
@@ -186,6 +190,12 @@ def load_source(source: str, arity: dict, backend: str = "numba"
                 f.write(text)
             os.replace(tmp, path)
         verified = _read_verified(path, name)
+        # the same functions compiled ahead of time load without importing numba (kernel_aot)
+        compiled = kernel_aot.load(directory, name, source, arity)
+        if compiled is not None:
+            out = (compiled, path)
+            _MODULES[key] = out
+            return out
         module = types.ModuleType(name)
         module.__file__ = path
         sys.modules[name] = module

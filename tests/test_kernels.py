@@ -2,6 +2,7 @@
 independent implementation of the law written here from docs/model.md sections 3 and 9, today's readable
 user functions where the laws coincide, and the Jacobian equals finite differences of the forces."""
 import copy
+import os
 import math
 import random
 
@@ -437,17 +438,20 @@ def test_kernels_equal_todays_user_functions(index):
 
 
 def test_the_numba_module_is_cached_on_disk(law, tmp_path, monkeypatch):
+    """A second process loads the kernels compiled by the first, as an ahead-of-time module: no numba import."""
     pytest.importorskip("numba")
     import subprocess
     import sys
+    from mbs_models import kernel_aot
     monkeypatch.setenv("GEARSIG_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv(kernel_aot.AOT_ENVIRONMENT, raising=False)
     desc = variant(law, waveforms(law)[1])
     desc["meshes"][0]["damping"] = 1234.5  # a source no other test has compiled
     # the description travels as JSON; its machine's source object is made again on the other side
     code = ("import json,sys,time; from mbs_models import kernels as K; d=json.loads(sys.argv[1]); "
             "from electrical.machine_kernel import TorqueSource; t=d.get('sun_torque'); "
             "t is None or t.update(source=TorqueSource(t['pole_pairs'], t['kt'])); "
-            "s=time.perf_counter(); k=K.compile_kernels(d,'numba'); print(k.path, time.perf_counter()-s)")
+            "s=time.perf_counter(); k=K.compile_kernels(d,'numba'); print(k.path, 'numba' in sys.modules)")
     import json
     data = dict(desc, sun_torque={k: v for k, v in desc["sun_torque"].items() if k != "source"}) \
         if desc.get("sun_torque") else desc
@@ -455,7 +459,12 @@ def test_the_numba_module_is_cached_on_disk(law, tmp_path, monkeypatch):
                            check=True, env={**__import__('os').environ}).stdout.split() for _ in range(2)]
     path = runs[0][0]
     assert path.startswith(str(tmp_path)) and runs[1][0] == path
-    assert (tmp_path / "__pycache__").is_dir() and any(p.suffix == ".nbi" for p in (tmp_path / "__pycache__").iterdir())
+    name = os.path.basename(path)[:-3]
+    if kernel_aot.unavailable_reason(str(tmp_path), name) is None:
+        assert os.path.exists(kernel_aot.module_path(str(tmp_path), name))
+        assert runs[1][1] == "False"  # the second process never imported numba
+    else:  # no C compiler here: numba's own JIT cache serves
+        assert (tmp_path / "__pycache__").is_dir() and any(p.suffix == ".nbi" for p in (tmp_path / "__pycache__").iterdir())
 
 
 def test_bad_descriptions_are_refused(law):
