@@ -108,20 +108,20 @@ def child(spec: dict) -> dict:
 
 
 def _time_fixed_parts(run_module, fixed: dict) -> None:
-    """Time the run's fixed parts as they happen: numba's own import and the cached kernels' load
-    (mbs_models.kernel_cache.load_source: the first numba load imports numba), and the post-processing
+    """Time the run's fixed parts as they happen: the cached kernels' load (mbs_models.kernel_cache.load_source;
+    a load that imports numba, for its JIT cache, counts as numba's import), and the post-processing
     (coupling.run's post-processor: currents, T_em, mesh forces, spectra, lines)."""
     import mbs_models.kernel_cache as cache
     load = cache.load_source
 
     def timed_load(source, arity, backend="numba"):
+        # a kernel compiled ahead of time loads without numba (mbs_models.kernel_aot); a load that imports
+        # numba (its JIT cache) is counted as numba's import
+        had_numba = "numba" in sys.modules
         start = time.perf_counter()
-        if backend == "numba" and "numba" not in sys.modules:
-            import numba  # noqa: F401
-            fixed["numba_import_s"] += time.perf_counter() - start
-            start = time.perf_counter()
         out = load(source, arity, backend)
-        fixed["kernel_load_s"] += time.perf_counter() - start
+        imported = not had_numba and "numba" in sys.modules
+        fixed["numba_import_s" if imported else "kernel_load_s"] += time.perf_counter() - start
         return out
     cache.load_source = timed_load
     import mbs_models.kernels as kernels
@@ -332,6 +332,13 @@ def _modifiers(spec: dict, params):
     return tooth_fault(params)
 
 
+def _user_environment() -> dict:
+    """The children's environment: this one, but with Python's bytecode cache on, as on a user's machine (an
+    environment with PYTHONDONTWRITEBYTECODE set compiles the package's ~60 modules from source in every
+    process, 0.14 s here, which a pip install or a second run does not)."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def exudyn_case(protocol: dict, planets: int = 3, stages: int = 0, faults: list | None = None,
                 **extra) -> dict:
     """Run :func:`child` in a fresh Python and time the whole process (``stages`` > 0: the GRC chain cut
@@ -341,7 +348,7 @@ def exudyn_case(protocol: dict, planets: int = 3, stages: int = 0, faults: list 
     proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child",
                            json.dumps({"protocol": protocol, "planets": planets, "stages": stages,
                                        "faults": faults or [], **extra})],
-                          capture_output=True, text=True, cwd=ROOT)
+                          capture_output=True, text=True, cwd=ROOT, env=_user_environment())
     process_wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise RuntimeError(f"the Exudyn case failed:\n{proc.stderr[-3000:]}")
@@ -350,7 +357,7 @@ def exudyn_case(protocol: dict, planets: int = 3, stages: int = 0, faults: list 
     if extra.get("split") and protocol.get("solver_profile") == "fast":  # in a process of its own: not timed above
         proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--child",
                                json.dumps({"protocol": protocol, "planets": planets, "stages": stages, **extra, "split_only": True})],
-                              capture_output=True, text=True, cwd=ROOT)
+                              capture_output=True, text=True, cwd=ROOT, env=_user_environment())
         if proc.returncode != 0:
             raise RuntimeError(f"the step split failed:\n{proc.stderr[-3000:]}")
         out["split"] = json.loads(proc.stdout.strip().splitlines()[-1])
@@ -369,7 +376,7 @@ def compiled_case(settle: float, record: float, step: float, fault: bool = False
     args = [sys.executable, os.path.join(HERE, "numba_reference.py"), "--settle", str(settle), "--record",
             str(record), "--step", repr(step), "--json"] + (["--fault"] if fault else [])
     start = time.perf_counter()
-    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+    proc = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, env=dict(_user_environment(), PYTHONPATH=ROOT))
     wall = time.perf_counter() - start
     if proc.returncode != 0:
         raise RuntimeError(f"the compiled reference failed:\n{proc.stderr[-3000:]}")
