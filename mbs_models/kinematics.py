@@ -352,16 +352,25 @@ def _finish_meshes(law: StageMeshLaw, phi, phi_rate, geometric, te_values) -> Me
     without any TE, shape (samples, N); te_values = eq. (17)'s (e_sp, e_rp, ė_sp, ė_rp)."""
     d_sp, d_rp, v_sp, v_rp = geometric
     e_sp, e_rp, ed_sp, ed_rp = te_values
-    cols = {name: [] for name in ("d_sp", "d_rp", "v_sp", "v_rp", "k_sp", "k_rp", "f_sp", "f_rp")}
+    n = law.number_of_planets
+    shape = (np.shape(phi)[0], n)
+    # written column by column into arrays made once (a column_stack of lists copied every series again)
+    cols = {name: np.empty(shape) for name in ("d_sp", "d_rp", "v_sp", "v_rp", "k_sp", "k_rp", "f_sp", "f_rp")}
     healthy_k: dict = {}  # in-phase healthy meshes share one stiffness object and γ: evaluate it once
-    for i in range(law.number_of_planets):
+    for i in range(n):
         for kind, laws, d, v, e, ed in (("sp", law.meshes_sp, d_sp, v_sp, e_sp, ed_sp),
                                         ("rp", law.meshes_rp, d_rp, v_rp, e_rp, ed_rp)):
             mesh = laws[i]
             x = phi - mesh.gamma
-            extra, slope = mesh.te(x)
-            delta = d[:, i] - _column(e, i) - extra
-            rate = v[:, i] - _column(ed, i) - slope * phi_rate
+            delta, rate = cols[f"d_{kind}"][:, i], cols[f"v_{kind}"][:, i]
+            np.subtract(d[:, i], _column(e, i), out=delta)
+            np.subtract(v[:, i], _column(ed, i), out=rate)
+            if mesh.te_pulses:  # a fault's TE (the law's constant offset alone has no slope)
+                extra, slope = mesh.te(x)
+                delta -= extra
+                rate -= slope * phi_rate
+            elif mesh.te_offset:
+                delta -= mesh.te_offset
             if mesh.stiffness_pulses:
                 k = mesh.stiffness_at(x)
             else:
@@ -369,11 +378,9 @@ def _finish_meshes(law: StageMeshLaw, phi, phi_rate, geometric, te_values) -> Me
                 if key not in healthy_k:
                     healthy_k[key] = mesh.stiffness_at(x)
                 k = healthy_k[key]
-            cols[f"d_{kind}"].append(delta)
-            cols[f"v_{kind}"].append(rate)
-            cols[f"k_{kind}"].append(k)
-            cols[f"f_{kind}"].append(mesh.force(k, delta, rate))
-    return {name: np.column_stack(values) for name, values in cols.items()}
+            cols[f"k_{kind}"][:, i] = k
+            cols[f"f_{kind}"][:, i] = mesh.force(k, delta, rate)
+    return cols
 
 
 def _column(values, i):
