@@ -75,25 +75,45 @@ def write_run_figures(result: RunResult, out: Path, params: DrivetrainParameters
                                         out / f"{prefix}current_time.png", f"Stator currents ({label})",
                                         "Stator current (A)", t0, t0 + 0.2),
     }
-    # a wind rotor: signatures under changing speed (the order spectrum and tracks are a single stage's: a chain of
-    # stages, e.g. dfig_2mw, has none yet)
-    if "mean_wind_mps" in result.metadata and not params.is_chain:
+    # a wind rotor: signatures under changing speed, for a single stage and a chain alike
+    if "mean_wind_mps" in result.metadata:
         paths.update(write_wind_figures(result, out, params, prefix))
     return paths
 
 
+def input_series(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
+    """(angle [rad], speed [rad/s]) of the chain's input member over the record (the carrier of the paper's
+    stage; ``metadata['input_series']`` names them)."""
+    names = result.metadata.get("input_series") or {"angle": "theta_carrier", "speed": "omega_carrier"}
+    return result.series[names["angle"]], result.series[names["speed"]]
+
+
+def mesh_orders(result: RunResult) -> dict[str, float]:
+    """Each stage's mesh order on the input member's angle, f_m / f_in (the paper's stage: Z_r), from the line
+    table's predictions at the record's mean input speed: name → order [cycles per input revolution]."""
+    _, speed = input_series(result)
+    f_in = abs(float(np.mean(speed))) / (2.0 * math.pi)
+    return {line.name: line.predicted_hz / f_in for line in result.lines
+            if line.signal == "torque" and (line.name == "f_m" or line.name.endswith(".f_m"))}
+
+
 def write_wind_figures(result: RunResult, out: Path, params: DrivetrainParameters, prefix: str = "") -> dict[str, Path]:
-    """``order_spectrum.png`` (T_em over the carrier angle, the mesh at order Z_r) and ``spectrogram.png``
-    (:func:`wind_spectrogram_figure`)."""
+    """``order_spectrum.png`` (T_em over the input member's angle, each stage's mesh at its order f_m/f_in: Z_r
+    for the paper's stage) and ``spectrogram.png`` (:func:`wind_spectrogram_figure`)."""
     from .spectra import order_spectrum
     series, rated = result.series, params.generator.rated_torque
-    z_ring = params.gearbox.ring.teeth
     wind = f"mean wind {result.metadata['mean_wind_mps']:.2f} m/s, speed spread {result.metadata['speed_spread_percent']:.2f} %"
-    orders = order_spectrum(series["T_em"], series["theta_carrier"], reference=rated)
+    angle, _ = input_series(result)
+    orders = order_spectrum(series["T_em"], angle, reference=rated)
+    marks = mesh_orders(result)
+    if set(marks) == {"f_m"}:  # the paper's stage: the mesh at the ring's tooth count, and its second harmonic
+        marks = {"mesh Z_r": marks["f_m"], "2 Z_r": 2.0 * marks["f_m"]}
+    top = max(marks.values(), default=float(orders.frequency[-1]) / 3.5)
+    shaft = result.metadata.get("input_series", {}).get("angle", "theta_carrier")[len("theta_"):].replace("_", " ")
     paths = {"order_spectrum": plots.plot_order_spectrum(
-        orders, out / f"{prefix}order_spectrum.png", f"T_em over the carrier angle ({params.name}, {wind})",
-        f"T_em amplitude ({plots.torque_db_reference(rated)})", marks={"mesh Z_r": float(z_ring), "2 Z_r": 2.0 * z_ring},
-        max_order=3.5 * z_ring)}
+        orders, out / f"{prefix}order_spectrum.png", f"T_em over the {shaft} angle ({params.name}, {wind})",
+        f"T_em amplitude ({plots.torque_db_reference(rated)})", marks=marks,
+        max_order=min(3.5 * top, float(orders.frequency[-1])), shaft=shaft)}
     paths["spectrogram"] = plots._save(wind_spectrogram_figure(result, params), out / f"{prefix}spectrogram.png")
     return paths
 
@@ -102,7 +122,6 @@ def wind_spectrogram_figure(result: RunResult, params: DrivetrainParameters):
     """T_em and i_sa short-time spectra of a wind run with the line tracks predicted from the instantaneous
     speeds, each with a zoom panel below 100 Hz whose segments are long enough to tell f_sg, f_p and 3P
     (and their i_sa sidebands) apart: bins a third of their smallest spacing, at most half the record."""
-    from .drives import drive_from_parameters
     from .spectra import line_tracks, spectrogram
     series, rated = result.series, params.generator.rated_torque
     wind = f"mean wind {result.metadata['mean_wind_mps']:.2f} m/s, speed spread {result.metadata['speed_spread_percent']:.2f} %"
@@ -111,12 +130,10 @@ def wind_spectrogram_figure(result: RunResult, params: DrivetrainParameters):
     t0 = float(result.time[0])
     torque = spectrogram(series["T_em"], result.sample_rate, segment, reference=rated, t0=t0)
     current = spectrogram(series["i_sa"], result.sample_rate, segment, t0=t0)
-    drive = drive_from_parameters(params, 1.0, 0.0) if params.drive is not None else None
-    planets = [k for k in series if k.startswith("omega_planet")]
-    tracks_t, tracks_i = line_tracks(params.gearbox, params.grid.frequency, result.time, series["omega_sun"],
-                                     series["omega_carrier"], series[planets[0]], torque.time, segment,
-                                     extra=drive.lines if drive is not None else None)
-    keep_t = {k: v for k, v in tracks_t.items() if k in ("f_sg", "f_p", "f_m", "3P")}
+    _, speed = input_series(result)
+    tracks_t, tracks_i = line_tracks(result.lines, params.grid.frequency, result.time, speed, torque.time, segment)
+    # the first-order lines (the harmonics of f_m would crowd the panel): each stage's rotations, mesh and 3P
+    keep_t = {k: v for k, v in tracks_t.items() if k.rsplit(".", 1)[-1] in ("f_sg", "f_p", "f_m", "f_in", "f_out", "3P")}
     # f_p, f_sg and 3P lie within a few Hz of each other (24.6, 26.1, 18 Hz at rated wind): one band at the
     # short segments that follow the speed. Zoom panels with segments long enough for bins of a third of
     # their smallest spacing (at most half the record) tell them apart, in T_em and in i_sa's sidebands.
@@ -126,9 +143,8 @@ def wind_spectrogram_figure(result: RunResult, params: DrivetrainParameters):
     long_segment = min(max(3.0 / max(spacing, 1e-3), segment), record / 2.0)
     torque_zoom = spectrogram(series["T_em"], result.sample_rate, long_segment, reference=rated, t0=t0)
     current_zoom = spectrogram(series["i_sa"], result.sample_rate, long_segment, t0=t0)
-    tracks_tz, tracks_iz = line_tracks(params.gearbox, params.grid.frequency, result.time, series["omega_sun"],
-                                       series["omega_carrier"], series[planets[0]], torque_zoom.time, long_segment,
-                                       extra=drive.lines if drive is not None else None)
+    tracks_tz, tracks_iz = line_tracks(result.lines, params.grid.frequency, result.time, speed, torque_zoom.time,
+                                       long_segment)
     top_t = max((float(np.nanmax(v)) for v in low_t.values()), default=ZOOM_HZ / 2.0)
     band_t = (0.0, min(ZOOM_HZ, 10.0 * math.ceil(1.3 * top_t / 10.0)))
     supply = params.grid.frequency
@@ -142,7 +158,8 @@ def wind_spectrogram_figure(result: RunResult, params: DrivetrainParameters):
         plots.SpectrogramPanel(f"T_em, {band_t[0]:g} to {band_t[1]:g} Hz ({zoom})", torque_zoom,
                                {k: v for k, v in tracks_tz.items() if k in low_t}, plots.torque_db_reference(rated),
                                band_hz=band_t, track_time=torque_zoom.time),
-        plots.SpectrogramPanel("Stator current i_sa", current, tracks_i, plots.current_db_reference(supply)),
+        plots.SpectrogramPanel("Stator current i_sa", current, {k: v for k, v in tracks_i.items() if k[3:] in keep_t},
+                               plots.current_db_reference(supply)),
         plots.SpectrogramPanel(f"i_sa, {band_i[0]:g} to {band_i[1]:g} Hz ({zoom})", current_zoom, low_i,
                                plots.current_db_reference(supply), band_hz=band_i, track_time=torque_zoom.time),
     ]

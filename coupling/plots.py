@@ -595,18 +595,19 @@ def plot_load_study(loads: Sequence[float], lines: Mapping[str, Sequence[Mapping
 
 def plot_order_spectrum(spectrum: Spectrum, path: str | os.PathLike, title: str, ylabel: str,
                         marks: dict[str, float] | None = None, max_order: float | None = None,
-                        floor_db: float = -300.0) -> Path:
+                        floor_db: float = -300.0, shaft: str = "carrier") -> Path:
     """An order spectrum (:func:`coupling.spectra.order_spectrum`) in dB up to ``max_order``, with the
-    orders in ``marks`` (name → order, e.g. the mesh order Z_r) marked and named in the legend."""
+    orders in ``marks`` (name → order, e.g. the mesh order Z_r) marked and named in the legend; ``shaft``
+    names the member whose rotation the orders count."""
     fig, ax = plt.subplots(figsize=(10, 4.5))
     top = max_order if max_order is not None else float(spectrum.frequency[-1])
     keep = spectrum.frequency <= top
     ax.plot(spectrum.frequency[keep], np.maximum(spectrum.level_db[keep], floor_db), lw=0.6, color="tab:blue")
     for k, (name, order) in enumerate(sorted((marks or {}).items(), key=lambda item: item[1])):
         if order <= top:
-            ax.axvline(order, color=f"C{(k + 1) % 10}", lw=0.8, ls="--", label=f"{name} (order {order:g})")
+            ax.axvline(order, color=f"C{(k + 1) % 10}", lw=0.8, ls="--", label=f"{name} (order {order:.5g})")
     ax.set_xlim(0, top)
-    ax.set_xlabel("Order of the carrier rotation (cycles per revolution)")
+    ax.set_xlabel(f"Order of the {shaft} rotation (cycles per revolution)")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)

@@ -253,11 +253,13 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         from .rotor_circuits import ROTOR_SERIES_UNITS
         metadata["series_units"].update({k: v for k, v in ROTOR_SERIES_UNITS.items() if k in series})
         metadata["rotor_circuit"] = rotor_circuit.metadata()
+    # the series of the chain's input member (the first stage's input end): order tracking and line tracks
+    first_input = models[0].member_names(gearbox.stages[0])[models[0].end_columns()[0]]
+    prefix = stage_prefix(chain, 1, "_")
+    metadata["input_series"] = {"angle": _series_name(f"theta_{first_input}", prefix),
+                                "speed": _series_name(f"omega_{first_input}", prefix)}
     if hasattr(items.drive, "summary"):  # a wind rotor: the record's wind, rotor speed, λ and C_p
-        cols = models[0].end_columns()
-        name = models[0].member_names(gearbox.stages[0])[cols[0]]
-        prefix = stage_prefix(chain, 1, "_")
-        angle_all, speed_all = slow[_series_name(f"theta_{name}", prefix)], slow[_series_name(f"omega_{name}", prefix)]
+        angle_all, speed_all = slow[metadata["input_series"]["angle"]], slow[metadata["input_series"]["speed"]]
         metadata.update(_drive_record(mbs, items, t_all[rec], speed_all[rec], time,
                                       angle_all[keep][:n_rec], speed_all[keep][:n_rec], series, metadata))
     return RunResult(time=time, series=series, lines=lines, metadata=metadata)

@@ -327,30 +327,39 @@ def spectrogram(signal: np.ndarray, sample_rate: float, segment_s: float = 0.5, 
                        amplitude=amplitude, reference=float(reference))
 
 
-def line_tracks(gearbox, supply_hz: float, time: np.ndarray, sun_speed: np.ndarray, carrier_speed: np.ndarray,
-                planet_speed: np.ndarray, at: np.ndarray, average_s: float = 0.0,
-                extra=None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """The predicted line frequencies [Hz] along a non-stationary record: at each time of ``at`` [s], the
-    stage's lines of eq. (25) (and ``extra(speeds) -> [LineSpec]``, e.g. a drive's ``lines``) from the
-    instantaneous speeds [rad/s] (averaged over ± average_s/2), and their first-order i_sa sidebands.
-    Returns (torque tracks, current tracks), name → array over ``at``."""
-    from mbs_models.kinematics import characteristic_frequencies
-    torque: dict[str, list[float]] = {}
-    current: dict[str, list[float]] = {}
+def line_tracks(lines, supply_hz: float, time: np.ndarray, input_speed: np.ndarray, at: np.ndarray,
+                average_s: float = 0.0) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The predicted line frequencies [Hz] along a record whose speed varies, at each time of ``at`` [s].
+
+    Every rotation and mesh frequency of a gear train, and a rotor drive's nP, is a fixed multiple of the input
+    speed (rigid kinematics), so a line predicted at f̄ for the record's mean input speed ω̄ moves as
+
+        f(t) = f̄ · ω(t)/ω̄          (torque lines)
+        f_s ± f(t)                   (their i_sa sidebands, eq. (36), any order: the table's ``fs+2f_m`` too)
+
+    with ω(t) the input speed [rad/s] of ``time`` (averaged over ± average_s/2). ``lines`` are the run's
+    :class:`Line` table (its ``predicted_hz`` at the mean speeds); lines of a rotor circuit (a converter's
+    sampling) do not follow the gears and are left out. Returns (torque tracks, current tracks), name → array
+    over ``at``."""
+    time, speed = np.asarray(time, dtype=float), np.asarray(input_speed, dtype=float)
+    mean = float(np.mean(speed))
+    if not math.isfinite(mean) or mean == 0.0:
+        raise ParameterError("input_speed", mean, "the input member must turn (a nonzero mean speed)")
+    ratio = []
     for t in np.asarray(at, dtype=float):
-        if average_s > 0.0:
-            keep = np.abs(time - t) <= 0.5 * average_s
-        else:
-            keep = np.array([int(np.argmin(np.abs(time - t)))])
-        ws, wc, wp = (float(np.mean(np.asarray(s)[keep])) for s in (sun_speed, carrier_speed, planet_speed))
-        specs = planetary_stage_lines(characteristic_frequencies(gearbox, ws, wc, wp))
-        if extra is not None:
-            specs = specs + list(extra({"sun": ws, "carrier": wc}))
-        for name, f in torque_lines(specs).items():
-            torque.setdefault(name, []).append(f)
-        for name, f in current_sidebands(specs, supply_hz).items():
-            current.setdefault(name, []).append(f)
-    return ({k: np.asarray(v) for k, v in torque.items()}, {k: np.asarray(v) for k, v in current.items()})
+        keep = np.abs(time - t) <= 0.5 * average_s if average_s > 0.0 else np.array([int(np.argmin(np.abs(time - t)))])
+        ratio.append(float(np.mean(speed[keep])) / mean)
+    ratio = np.asarray(ratio)
+    gear = [line for line in lines if line.group != "rotor_circuit"]
+    base = {line.name: line.predicted_hz for line in gear if line.signal == "torque"}
+    torque = {name: f * ratio for name, f in base.items()}
+    current = {}
+    for line in gear:
+        if line.signal != "current" or line.name[:3] not in ("fs-", "fs+") or line.name[3:] not in base:
+            continue
+        sign = -1.0 if line.name[2] == "-" else 1.0
+        current[line.name] = np.abs(supply_hz + sign * base[line.name[3:]] * ratio)
+    return torque, current
 
 
 # ------------------------------------------------------------------------ spectra as a field channel takes them

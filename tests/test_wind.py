@@ -496,13 +496,25 @@ def test_spectrogram_reads_amplitudes_and_tracks_follow_the_speed():
     gb = WIND.gearbox
     to_sun, planet = ratios(WIND)
     carrier = np.linspace(50.0, 55.0, t.size)
-    torque, current = line_tracks(gb, 50.0, t, carrier * to_sun, carrier, carrier * planet, spec.time,
-                                  extra=WindRotorDrive(WIND.drive, 1.0).lines)
+    # the run's line table at the record's mean speed, then each line followed along the speed
+    from coupling.lines import current_sidebands, planetary_stage_lines, torque_lines
+    from coupling.spectra import Line
+    mean = float(np.mean(carrier))
+    specs = planetary_stage_lines(characteristic_frequencies(gb, mean * to_sun, mean, mean * planet)) \
+        + list(WindRotorDrive(WIND.drive, 1.0).lines({"sun": mean * to_sun, "carrier": mean}))
+    table = [Line("torque", n, f, f, 0.0, 30.0) for n, f in torque_lines(specs).items()] \
+        + [Line("current", n, f, f, 0.0, 30.0) for n, f in current_sidebands(specs, 50.0).items()] \
+        + [Line("current", "fs+3.2kHz", 3250.0, 3250.0, 0.0, 30.0, group="rotor_circuit")]  # a converter's: fixed
+    torque, current = line_tracks(table, 50.0, t, carrier, spec.time)
+    assert "fs+3.2kHz" not in current
     for k, at in enumerate(spec.time):
         wc = carrier[np.argmin(np.abs(t - at))]
-        f = characteristic_frequencies(gb, wc * to_sun, wc, wc * planet)
+        f = characteristic_frequencies(gb, wc * to_sun, wc, wc * planet)  # eq. (25) at the instant's speeds
         assert torque["f_m"][k] == pytest.approx(f.f_m) and current["fs+f_m"][k] == pytest.approx(50.0 + f.f_m)
+        assert torque["f_sg"][k] == pytest.approx(f.f_sg) and current["fs-f_p"][k] == pytest.approx(abs(50.0 - f.f_p))
         assert torque["3P"][k] == pytest.approx(3 * wc / WIND.drive.gear_ratio / (2 * np.pi))
+    with pytest.raises(ParameterError, match="input_speed"):
+        line_tracks(table, 50.0, t, 0.0 * carrier, spec.time)
 
 
 def test_turbulence_without_a_seed_records_the_one_it_drew():
@@ -534,3 +546,31 @@ def test_wind_spectrogram_tells_f_sg_f_p_and_3p_apart(steady_run):
     assert any(t.startswith("T_em") for t in apart) and any(t.startswith("i_sa") for t in apart), apart
     assert {"f_sg", "f_p", "3P"} <= {l.get_label() for ax in fig.axes for l in ax.lines if l.get_gid() == "track"}
     plots.plt.close(fig)
+
+
+def test_a_chain_with_a_wind_rotor_gets_the_order_spectrum_and_the_tracks(tmp_path):
+    """dfig_2mw (planetary, then two parallel stages): the order spectrum counts the first stage's carrier
+    revolutions, each stage's mesh lies at its tooth-count order, and the tracks follow the input speed."""
+    from coupling.outputs import input_series, mesh_orders, write_wind_figures
+    from coupling.spectra import line_tracks
+    params = get_preset("dfig_2mw")
+    result = run_drivetrain(params, RunProtocol(settle_time=0.1, record_time=0.5, resolution=2.0, step=5e-5,
+                                                sample_rate=20000.0))
+    s1, s2, s3 = params.gearbox.stages
+    z_r, z_s = s1.gearbox.ring.teeth, s1.gearbox.sun.teeth
+    sun_per_carrier = 1.0 + z_r / z_s  # ring fixed (Willis)
+    expected = {"s1.f_m": z_r, "s2.f_m": s2.wheel.teeth * sun_per_carrier,
+                "s3.f_m": s3.wheel.teeth * s2.wheel.teeth / s2.pinion.teeth * sun_per_carrier}
+    orders = mesh_orders(result)
+    assert orders.keys() == expected.keys()
+    for name, order in expected.items():
+        assert orders[name] == pytest.approx(order, rel=2e-3), name
+    angle, speed = input_series(result)
+    assert np.allclose(speed, result.series["omega_s1_carrier"])
+    torque, current = line_tracks(result.lines, params.grid.frequency, result.time, speed, result.time[::1000])
+    mean_f = {line.name: line.predicted_hz for line in result.lines if line.signal == "torque"}
+    ratio = speed[::1000] / np.mean(speed)
+    assert np.allclose(torque["s3.f_m"], mean_f["s3.f_m"] * ratio)
+    assert np.allclose(current["fs+s3.f_m"], params.grid.frequency + mean_f["s3.f_m"] * ratio)
+    paths = write_wind_figures(result, tmp_path, params)
+    assert paths["order_spectrum"].exists() and paths["spectrogram"].exists()
