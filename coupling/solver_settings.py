@@ -28,9 +28,10 @@ SEPARATE_SPECTRAL_RADIUS = 0.3
 # 0.15 would gain 0.03 dB on the paper's cases and lose 0.05 on the chain. (With ψ as plain ODE2 velocities,
 # damped too, no ρ∞ kept every case within 0.2 dB: 0.26 dB at best, at 0.7.)
 KERNEL_SPECTRAL_RADIUS = 0.3
-# the kernel form's full Jacobian converges in one Newton iteration; 1e-6 instead of 1e-4 changed no line
-# by more than 0.001 dB (50 % load) for 5 % more iterations at 4e-5 s, and at 2e-5 s none (full and 25 % load,
-# planar, GRC chain) for 1.03-1.99 iterations a step instead of 1.00-1.10 (ψ as ODE2 velocities)
+# the kernel form's full Jacobian converges in one Newton iteration. ψ by the trapezoidal rule, ρ∞ 0.3, 4e-5 s:
+# 1e-6 instead of 1e-4 moved no largest error by more than 0.002 dB (full and 50 % load, planar, GRC chain) for
+# 1.05-2.09 iterations a step instead of 1.00-1.37; 1e-3 by at most 0.010 dB (the chain) for 1.00-1.06, but the
+# mean torque's offset from one iteration grows with it (3e-6 of it at 1e-4, 1e-11 at 1e-8), so 1e-4 stays
 KERNEL_RELATIVE_TOLERANCE = 1e-4
 # 'auto' takes the kernel form for these fidelities (at any step; the chains are torsional)
 AUTO_KERNEL_FIDELITIES: tuple[str, ...] = ("torsional", "planar")
