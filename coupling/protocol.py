@@ -58,8 +58,8 @@ class RunProtocol:
         Jacobian, a Jacobian every step (two Newton iterations per step instead of five), and the flux
         equations in the compiled kernel (one iteration a step; ``flux_equations``) or, separate, as a
         matrix set once per step (``add_generator(flux_equations='matrix')``). Its line table equals the
-        reference path's within 0.01 dB (0.001 dB measured at full load, 1 s + 10 s, separate;
-        tests/test_drivetrain.py; README). It takes
+        reference path's within 0.02 dB (measured at full load, 1 s + 10 s: 0.011 dB with the fluxes in the
+        kernel, 0.001 dB separate; tests/test_drivetrain.py; README). It takes
         effect with the torsional stage and the generalized-alpha solver; otherwise the run uses the
         reference path (the planar stage's with a Jacobian every step: modified Newton reusing one left a
         broadband floor 70 dB above the lines). With an output shaft the generator torque keeps its

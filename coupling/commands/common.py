@@ -72,7 +72,7 @@ def add_protocol_arguments(parser) -> None:
     parser.add_argument("--solver-profile", choices=SOLVER_PROFILES, default=defaults.solver_profile,
                         help="'fast' (default): fused user functions, analytic mesh Jacobian, the flux equations "
                              "in the compiled kernel (--flux-equations); 'reference': one Python user function per model part "
-                             "(the readable path); their line tables agree within 0.01 dB (0.001 dB measured on the full-load case, 1 s + 10 s; README)")
+                             "(the readable path); their line tables agree within 0.02 dB (0.011 dB measured on the full-load case, 1 s + 10 s; README)")
     parser.add_argument("--kernels", choices=KERNEL_CHOICES, default=defaults.kernels,
                         help="how the fast profile evaluates the mesh law: 'auto' (default: generated kernels "
                              "compiled by numba when installed, else run as plain Python), 'numba', 'python', or "
