@@ -7,6 +7,14 @@ Reports wall time per step, Newton iterations per step and Jacobian updates; and
 which the solver cut steps.
 
     python benchmarks/bench_stage.py [--steps 4000] [--json]
+
+``--planar-split`` instead times the paper's whole drive-train run at full load (fast profile, each flux form),
+torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
+body replayed alone on recorded inputs, stand-ins for single parts (a second connector of zero stand-ins: one
+more set of crossings into Python; the T_em load's body frozen; the pre-step a no-op; the rigid bearings as
+1e12 N/m springs), and Exudyn's own solver timers (factorization, residuals, constraints) for both fidelities.
+
+    python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json]
 """
 from __future__ import annotations
 
@@ -66,11 +74,247 @@ def bench(case: dict, steps: int) -> dict:
             "jacobian_updates": it.newtonJacobiCount, "coordinates": mbs.systemData.ODE2Size()}
 
 
+
+
+# ---------------------------------------------------------------------------
+# Where a planar drive-train step goes: the paper's full-load run, planar against torsional, part by part
+# ---------------------------------------------------------------------------
+
+SPLIT_TIMERS = ("factorization", "ODE2RHS", "python", "jacobianODE2", "jacobianODE1", "jacobianAE", "AERHS",
+                "reactionForces", "ODE1RHS", "newtonIncrement", "massMatrix", "writeSolution", "integrationFormula")
+
+
+def _frozen(function, convert=None):
+    """A stand-in with ``function``'s signature that returns its first result ever after (the Python crossing
+    stays; the body is gone). ``convert`` turns the first result into what is handed back each call."""
+    held = []
+
+    def stand_in(*args):
+        if not held:
+            out = function(*args)
+            held.append(convert(out) if convert else out)
+        return held[0]
+    return stand_in
+
+
+def _object_function(mbs, number: int, key: str):
+    value = mbs.GetObjectParameter(number, key)
+    value = value.get("function") if isinstance(value, dict) else value
+    return value if callable(value) else None
+
+
+def _twin_connector(mbs, items) -> None:
+    """A second connector on the mesh connector's nodes whose force and Jacobian functions return zeros through
+    the same crossing (a list of the connector's size, a reused MatrixContainer): one more set of crossings."""
+    import numpy as np
+    from exudyn.itemInterface import ObjectGenericODE2
+    connector = items.stage.mesh_connectors[0]
+    nodes = [int(n) for n in mbs.GetObjectParameter(connector, "nodeNumbers")]
+    size = sum(len(np.atleast_1d(mbs.GetNodeParameter(n, "referenceCoordinates"))) for n in nodes)
+    zeros, matrix, container = [0.0] * size, np.zeros((size, size)), exu.MatrixContainer()
+
+    def force(mbs_, t, item, q, q_t):
+        return zeros
+
+    def jacobian(mbs_, t, item, q, q_t, f_ode2, f_ode2_t):
+        container.SetWithDenseMatrix(matrix, True)
+        return container
+    mbs.AddObject(ObjectGenericODE2(nodeNumbers=nodes, massMatrix=np.zeros((size, size)), forceUserFunction=force,
+                                    jacobianUserFunction=jacobian))
+
+
+def _freeze_torque_load(mbs, items) -> None:
+    """The generator's T_em LoadCoordinate (the separate flux form) → a stand-in that returns its first value
+    (the crossing into Python stays, the body (two node reads and the torque) goes)."""
+    load = items.generator.torque_load
+    if load is None:
+        return
+    function = mbs.GetLoadParameter(load, "loadUserFunction")
+    function = function.get("function") if isinstance(function, dict) else function
+    if callable(function):
+        mbs.SetLoadParameter(load, "loadUserFunction", _frozen(function))
+
+
+SPLIT_VARIANTS = {
+    "full": None,
+    "twin connector (zero stand-ins)": _twin_connector,
+    "T_em load body frozen": _freeze_torque_load,
+    "pre-step no-op": "pre_step",
+    "bearings 1e12 N/m springs": "springs",
+}
+
+
+def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
+    """One run_drivetrain of the paper's preset at full load (fast profile, ``flux`` flux form) with one part
+    switched to its stand-in (:data:`SPLIT_VARIANTS`); returns µs per step, Newton iterations and Jacobian
+    updates per step, and Exudyn's solver timers per step [µs]."""
+    import coupling.run as run_module
+    from coupling.protocol import RunProtocol
+    params = get_preset("daneshi_far_2012")
+    change = SPLIT_VARIANTS[variant]
+    if change == "springs":
+        stiff = Bearing(1e12, 0.0)
+        params = dataclasses.replace(params, gearbox=dataclasses.replace(params.gearbox, supports=StageSupports(
+            sun=stiff, carrier=stiff, planet=stiff)))
+    solve, settings, steady = run_module._solve, run_module.simulation_settings, run_module.check_steady_start
+    timers: dict = {}
+
+    def timed_settings(*args, **kwargs):
+        ss = settings(*args, **kwargs)
+        ss.show.computationTime = True  # Exudyn's solver timers (printed only with printToConsole)
+        return ss
+
+    def patched_solve(mbs, protocol, items, watchdog, *args, **kwargs):
+        if callable(change):
+            change(mbs, items)
+        elif change == "pre_step":
+            watchdog.function = lambda mbs_, t: True
+        out = solve(mbs, protocol, items, watchdog, *args, **kwargs)
+        timer = mbs.sys["dynamicSolver"].timer
+        timers.update({name: getattr(timer, name) for name in SPLIT_TIMERS + ("total",)})
+        return out
+    run_module._solve, run_module.simulation_settings = patched_solve, timed_settings
+    if change is not None:  # a stand-in's run need not keep the operating point: its timing is what counts
+        run_module.check_steady_start = lambda *args: None
+    try:
+        protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
+                               flux_equations=flux)
+        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity)
+    finally:
+        run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
+    st = result.metadata["solver_statistics"]
+    steps = st["steps"]
+    return {"us_per_step": 1e6 * st["solve_wall_s"] / steps, "newton_per_step": st["newton_iterations"] / steps,
+            "jacobians_per_step": st["jacobian_updates"] / steps,
+            "timers_us_per_step": {k: 1e6 * v / steps for k, v in timers.items()}}
+
+
+def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000) -> dict:
+    """µs per step of each Python function of the run alone: the mesh connector's force and Jacobian, the T_em
+    load (separate form) and the pre-step. A run counts their calls and records their first ``replay`` inputs;
+    afterwards each is called again on those inputs (best of 3): µs per call × calls per step. The crossing
+    into Python (argument lists, the result's conversion) is not in it."""
+    import math
+    import coupling.run as run_module
+    from coupling.protocol import RunProtocol
+    solve = run_module._solve
+    found: dict = {}
+    calls: dict = {}
+    recorded: dict = {}
+
+    def recording(name, function):
+        calls[name], recorded[name] = 0, []
+        found[name] = function
+
+        def wrapper(*args):
+            calls[name] += 1
+            if len(recorded[name]) < replay:
+                recorded[name].append(args)
+            return function(*args)
+        return wrapper
+
+    def patched_solve(mbs, protocol, items, watchdog, *args, **kwargs):
+        connector = items.stage.mesh_connectors[0]
+        for key, name in (("forceUserFunction", "mesh force"), ("jacobianUserFunction", "mesh Jacobian")):
+            function = _object_function(mbs, connector, key)
+            if function is not None:
+                mbs.SetObjectParameter(connector, key, recording(name, function))
+        load = items.generator.torque_load
+        if load is not None:
+            function = mbs.GetLoadParameter(load, "loadUserFunction")
+            function = function.get("function") if isinstance(function, dict) else function
+            if callable(function):
+                mbs.SetLoadParameter(load, "loadUserFunction", recording("T_em load", function))
+        watchdog.function = recording("pre-step", watchdog.function)
+        return solve(mbs, protocol, items, watchdog, *args, **kwargs)
+    run_module._solve = patched_solve
+    try:
+        protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
+                               flux_equations=flux)
+        result = run_module.run_drivetrain(get_preset("daneshi_far_2012"), protocol, fidelity=fidelity)
+    finally:
+        run_module._solve = solve
+    steps = result.metadata["solver_statistics"]["steps"]
+    out = {}
+    for name, function in found.items():
+        args_list = recorded[name]
+        if not args_list:
+            continue
+        best = math.inf
+        for _ in range(3):
+            start = time.perf_counter()
+            for args in args_list:
+                function(*args)
+            best = min(best, (time.perf_counter() - start) / len(args_list))
+        out[name] = {"us_per_call": 1e6 * best, "calls_per_step": calls[name] / steps,
+                     "us_per_step": 1e6 * best * calls[name] / steps}
+    return out
+
+
+def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel"), variants=None) -> dict:
+    """µs per step of the paper's full-load run, torsional and planar, for each flux form, with each part of
+    the planar run switched to a stand-in in turn (interleaved rounds, medians): the part's cost is the full
+    run minus the stand-in run (the Python crossing stays, so that is its body). Exudyn's timers split the C++
+    part (factorization, residuals, constraints)."""
+    import statistics
+    variants = list(variants or SPLIT_VARIANTS)
+    cases = [(form, "torsional", "full") for form in forms] + [(form, "planar", v) for form in forms for v in variants]
+    for form in forms:  # warm the kernels' cache and the imports
+        _split_run("planar", form, 0.01, "full")
+        _split_run("torsional", form, 0.01, "full")
+    runs: dict = {case: [] for case in cases}
+    for _ in range(rounds):
+        for case in cases:
+            runs[case].append(_split_run(case[1], case[0], seconds, case[2]))
+    out = {}
+    for form in forms:
+        out[form] = {"python bodies": {fidelity: _python_bodies(fidelity, form, seconds)
+                                       for fidelity in ("torsional", "planar")}}
+    for (form, fidelity, variant), rs in runs.items():
+        out.setdefault(form, {})[f"{fidelity} {variant}"] = {
+            "us_per_step": statistics.median(r["us_per_step"] for r in rs),
+            "newton_per_step": statistics.median(r["newton_per_step"] for r in rs),
+            "jacobians_per_step": statistics.median(r["jacobians_per_step"] for r in rs),
+            "timers_us_per_step": {k: statistics.median(r["timers_us_per_step"][k] for r in rs)
+                                   for k in rs[0]["timers_us_per_step"]}}
+    return out
+
+
+def print_planar_split(split: dict) -> None:
+    for form, cases in split.items():
+        cases = dict(cases)
+        bodies = cases.pop("python bodies")
+        tors, full = cases["torsional full"], cases["planar full"]
+        print(f"flux equations '{form}': planar {full['us_per_step']:.1f} µs/step against torsional "
+              f"{tors['us_per_step']:.1f} ({full['us_per_step'] / tors['us_per_step']:.2f}x)")
+        print(f"  {'case':<36} {'µs/step':>8} {'saved':>7} {'Newton':>7} {'Jac':>5}")
+        for name, r in cases.items():
+            saved = full["us_per_step"] - r["us_per_step"] if name.startswith("planar") else float("nan")
+            print(f"  {name:<36} {r['us_per_step']:8.1f} {saved:7.1f} {r['newton_per_step']:7.2f} "
+                  f"{r['jacobians_per_step']:5.2f}")
+        for fidelity, parts in bodies.items():
+            print(f"  {fidelity} Python bodies alone (replayed): " + ", ".join(
+                f"{k} {v['us_per_step']:.1f} ({v['calls_per_step']:.2f} calls x {v['us_per_call']:.2f} µs)"
+                for k, v in parts.items()))
+        print(f"  Exudyn's timers, µs/step: {'timer':<18} {'torsional':>9} {'planar':>7} {'diff':>6}")
+        for name in ("total",) + SPLIT_TIMERS:
+            a, b = tors["timers_us_per_step"][name], full["timers_us_per_step"][name]
+            print(f"  {'':<26} {name:<18} {a:9.1f} {b:7.1f} {b - a:6.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=4000)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--planar-split", action="store_true",
+                        help="the paper's drive-train run, planar against torsional, part by part (stand-ins)")
+    parser.add_argument("--seconds", type=float, default=0.3, help="simulated time of each --planar-split run [s]")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of --planar-split (medians)")
     args = parser.parse_args()
+    if args.planar_split:
+        split = planar_split(args.seconds, args.rounds)
+        print(json.dumps(split, indent=2)) if args.json else print_planar_split(split)
+        return
     results = {name: bench(case, args.steps) for name, case in CASES.items()}
     if args.json:
         print(json.dumps(results, indent=2))
