@@ -174,11 +174,12 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
     carry = in_kernel and shaft is None and getattr(last_model, "can_carry_fluxes", lambda _: False)(last_items)
     own = in_kernel and not carry and rotor_coordinate == 0
     in_kernel = carry or own
-    fuse = fast and shaft is None and last_model.can_fuse_output_torque(last_items) and not in_kernel
     # the flux equations as dψ/dt = A(θ)ψ + b(t), set once a step, wherever the fast profile runs the implicit
     # solver: the planar stages too (their user-function form costs about ten Python calls a step)
     matrix_fluxes = fast or (fidelity == "planar" and protocol.solver_profile == "fast"
                              and protocol.solver == "generalized_alpha")
+    # T_em in the mesh connector's call there too (a planar stage on kernels: no load user function)
+    fuse = matrix_fluxes and shaft is None and last_model.can_fuse_output_torque(last_items) and not in_kernel
     generator = add_generator(mbs, rotor_circuit.machine, grid, rotor_node, rotor_coordinate, initial_fluxes=fluxes,
                               time_step=protocol.step, rotor_voltage=rotor_circuit.voltage,
                               sensors=False, rotor_reference_speed=items.output_reference_speed,

@@ -35,8 +35,8 @@ from .kinematics import (FIDELITIES, MeshHistory, StageMeshLaw, check_time_step,
                          planet_speed_absolute, resolve_mesh_law, static_mesh_force, sun_speed_from_carrier)
 from .parameters import GearboxParameters, stage_inertia
 from .planar import add_planar_stage
-from .stage_functions import (PlanetMeshFunctions, _add_kernel_sun_torque, _grouped_force_function,  # noqa: F401
-                              _grouped_jacobian_function, _kernel_extra, _kernel_functions, _mesh_sensor_functions,
+from .stage_functions import (PlanetMeshFunctions, _add_kernel_sun_torque, _add_planar_kernel_sun_torque,  # noqa: F401
+                              _grouped_force_function, _grouped_jacobian_function, _kernel_extra, _kernel_functions, _mesh_sensor_functions,
                               _per_mesh_force_function, _stage_kernels, _use_planar_kernels, all_transmission_errors,
                               initial_state, planet_mesh_functions)
 from .stage_items import PlanetaryStageItems
@@ -56,21 +56,27 @@ def add_sun_torque(mbs, items: PlanetaryStageItems, torque: Callable[[float, flo
     meshes make anyway. Its ∂/∂q_sun enters the connector's numerical Jacobian, not the analytic one of
     :func:`_grouped_jacobian_function` (T_em reacts to the sun's angle through the fluxes, far more softly
     than the meshes do: leaving it out changes how Newton converges, not what it converges to). Torsional
-    fidelity with
-    ``connector='grouped'`` only. Call before ``mbs.Assemble()``; a second call replaces the first torque.
+    fidelity with ``connector='grouped'``, or a planar stage on generated kernels (with ``torque_description``:
+    :func:`mbs_models.stage_functions._add_planar_kernel_sun_torque`). Call before ``mbs.Assemble()``; a second
+    call replaces the first torque.
 
     On the kernel path (``add_planetary_stage(kernels=...)``) give ``torque_description`` (the torque's
     constants, {"kind": "abc_machine", "pole_pairs", "kt", "theta_ref", "omega_ref", "clarke"}: see
     :func:`mbs_models.kernels.check_description`) and ``flux_node`` (the Exudyn node of the six fluxes): T_em is
     then part of the generated kernel; ``torque`` is kept for the readable path.
     """
+    on_kernels = items.extra.get("kernels") is not None and torque_description is not None
+    if items.fidelity == "planar" and on_kernels:  # the planar force kernel regenerated with T_em on the sun
+        _add_planar_kernel_sun_torque(mbs, items, torque_description, flux_node)
+        return
     if items.fidelity != "torsional" or items.connector != "grouped":
         raise ParameterError("connector", items.connector,
-                             "add_sun_torque needs the torsional fidelity with the 'grouped' connector")
+                             "add_sun_torque needs the torsional fidelity with the 'grouped' connector, or a "
+                             "planar stage on generated kernels with the torque's description")
     ring_turns = items.node_ring is not None
     ref = items.reference_speeds
     ref4 = (ref[0], ref[1], ref[2], 0.0) if ref else (0.0,) * 4
-    if items.extra.get("kernels") is not None and torque_description is not None:
+    if on_kernels:
         _add_kernel_sun_torque(mbs, items, ring_turns, ref4, torque_description, flux_node)
         return
     mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction",

@@ -441,17 +441,13 @@ def _use_planar_kernels(mbs, items: PlanetaryStageItems, choice: str, analytic_j
         mbs.SetObjectParameter(items.mesh_connectors[0], "jacobianUserFunction", jacobian)
     items.extra["kernels"] = kern
     items.extra["analytic_jacobian"] = analytic_jacobian
+    # [t, q, q_t] of the connector's last call, written once T_em rides on it (_add_planar_kernel_sun_torque)
+    items.extra["last_call"] = [None, None, None]
 
 
-def _add_kernel_sun_torque(mbs, items: PlanetaryStageItems, ring_turns: bool, ref4, description: dict,
-                           flux_node: int) -> None:
-    """Regenerate the connector's kernels with T_em (``description``, e.g. {"kind": "abc_machine", ...}) on the
-    sun; the six fluxes are read from ``flux_node``'s ODE1 coordinates at each call."""
-    if flux_node is None:
-        raise ParameterError("flux_node", None, "a sun torque from a description needs the flux node")
-    backend = items.extra["kernels"].backend
-    kern, _ = _stage_kernels(items.law, ring_turns, ref4, backend, sun_torque=description)
-    record = items.extra["last_call"]
+def _flux_reader(mbs, flux_node: int):
+    """fluxes() → the six flux linkages [Wb] of the current iterate, as floats, from ``flux_node``'s ODE1
+    coordinates (their indices are read at the first call: they exist after Assemble)."""
     ode1 = mbs.systemData.GetODE1Coordinates
     where: list = []
 
@@ -465,8 +461,39 @@ def _add_kernel_sun_torque(mbs, items: PlanetaryStageItems, ring_turns: bool, re
             return ode1().tolist()
         start = where[0]
         return ode1()[start:start + 6].tolist()
-    force, jacobian = _kernel_functions(kern, items.extra["analytic_jacobian"], record, fluxes)
+    return fluxes
+
+
+def _add_kernel_sun_torque(mbs, items: PlanetaryStageItems, ring_turns: bool, ref4, description: dict,
+                           flux_node: int) -> None:
+    """Regenerate the connector's kernels with T_em (``description``, e.g. {"kind": "abc_machine", ...}) on the
+    sun; the six fluxes are read from ``flux_node``'s ODE1 coordinates at each call."""
+    if flux_node is None:
+        raise ParameterError("flux_node", None, "a sun torque from a description needs the flux node")
+    backend = items.extra["kernels"].backend
+    kern, _ = _stage_kernels(items.law, ring_turns, ref4, backend, sun_torque=description)
+    record = items.extra["last_call"]
+    force, jacobian = _kernel_functions(kern, items.extra["analytic_jacobian"], record, _flux_reader(mbs, flux_node))
     mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction", force)
+    items.extra["kernels"] = kern
+
+
+def _add_planar_kernel_sun_torque(mbs, items: PlanetaryStageItems, description: dict, flux_node: int) -> None:
+    """The planar connector's force kernel regenerated with T_em (``description``, the machine's) on the sun's
+    rotation (its coordinate 2): the same Q = −Σ F ∂δ/∂q plus T_em(θ_sun, ψ), the six fluxes read from
+    ``flux_node``'s ODE1 coordinates at each call, so the generator's torque needs no load user function of its
+    own (three Python calls a step). The connector's analytic Jacobian stays the meshes' (T_em's ∂/∂θ_sun left
+    out, as in the torsional fused form). Each call's [t, q, q_t] goes into ``items.extra['last_call']``, which
+    the generator's 'matrix' pre-step reads instead of asking Exudyn for the rotor's state."""
+    from . import kernels as _kernels
+    if flux_node is None:
+        raise ParameterError("flux_node", None, "a sun torque from a description needs the flux node")
+    desc = items.law.description(fidelity="planar")
+    desc["ring_body"] = items.node_ring is not None
+    desc["sun_torque"] = description
+    kern = _kernels.compile_kernels(desc, items.extra["kernels"].backend)
+    mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction",
+                           _kernels.exudyn_force_function(kern, _flux_reader(mbs, flux_node), items.extra["last_call"]))
     items.extra["kernels"] = kern
 
 

@@ -195,8 +195,10 @@ class PlanetaryModel:
 
     def can_fuse_output_torque(self, items) -> bool:
         """Whether :meth:`fuse_output_torque` can carry the generator's torque: the output member is the sun of
-        a torsional stage with the grouped connector."""
-        return self.spec.output == "sun" and items.fidelity == "torsional" and items.connector == "grouped"
+        a torsional stage with the grouped connector, or of a planar stage on generated kernels."""
+        if self.spec.output != "sun" or items.connector != "grouped":
+            return False
+        return items.fidelity == "torsional" or items.extra.get("kernels") is not None
 
     def fuse_output_torque(self, mbs, items, torque, torque_description: dict | None, flux_node: int | None) -> None:
         """Apply the generator's T_em inside the stage's mesh connector call (:func:`mbs_models.stage.add_sun_torque`;
