@@ -11,8 +11,9 @@ which the solver cut steps.
 ``--planar-split`` instead times the paper's whole drive-train run at full load (fast profile, each flux form),
 torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
 body replayed alone on recorded inputs, stand-ins for single parts (a second connector of zero stand-ins: one
-more set of crossings into Python; the T_em load's body frozen; the pre-step a no-op; the rigid bearings as
-1e12 N/m springs), and Exudyn's own solver timers (factorization, residuals, constraints) for both fidelities.
+more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
+with its pattern reused instead of the dense one), and Exudyn's own solver timers (factorization, residuals,
+constraints) for both fidelities.
 
     python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json]
 """
@@ -123,24 +124,11 @@ def _twin_connector(mbs, items) -> None:
                                     jacobianUserFunction=jacobian))
 
 
-def _freeze_torque_load(mbs, items) -> None:
-    """The generator's T_em LoadCoordinate (the separate flux form) → a stand-in that returns its first value
-    (the crossing into Python stays, the body (two node reads and the torque) goes)."""
-    load = items.generator.torque_load
-    if load is None:
-        return
-    function = mbs.GetLoadParameter(load, "loadUserFunction")
-    function = function.get("function") if isinstance(function, dict) else function
-    if callable(function):
-        mbs.SetLoadParameter(load, "loadUserFunction", _frozen(function))
-
-
 SPLIT_VARIANTS = {
     "full": None,
     "twin connector (zero stand-ins)": _twin_connector,
-    "T_em load body frozen": _freeze_torque_load,
-    "pre-step no-op": "pre_step",
     "bearings 1e12 N/m springs": "springs",
+    "sparse LU (pattern reused)": "sparse",
 }
 
 
@@ -162,13 +150,14 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
     def timed_settings(*args, **kwargs):
         ss = settings(*args, **kwargs)
         ss.show.computationTime = True  # Exudyn's solver timers (printed only with printToConsole)
+        if change == "sparse":
+            ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+            ss.linearSolver.reuseAnalyzedPattern = True
         return ss
 
     def patched_solve(mbs, protocol, items, watchdog, *args, **kwargs):
         if callable(change):
             change(mbs, items)
-        elif change == "pre_step":
-            watchdog.function = lambda mbs_, t: True
         out = solve(mbs, protocol, items, watchdog, *args, **kwargs)
         timer = mbs.sys["dynamicSolver"].timer
         timers.update({name: getattr(timer, name) for name in SPLIT_TIMERS + ("total",)})

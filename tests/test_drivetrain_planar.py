@@ -264,3 +264,61 @@ def test_a_planar_run_at_large_angles_converges_with_that_tolerance(monkeypatch)
     assert statistics["steps"] == protocol.number_of_steps
     assert statistics["newton_iterations"] <= 2.1 * statistics["steps"]  # converges as at small angles
     assert abs(result.metadata["mean_torque_Nm"] + 26.0) < 0.05
+
+
+# ------------------------------------------------------------- T_em in the planar mesh kernel (fast profile)
+def _planar_fast_build():
+    import exudyn as exu
+
+    from coupling.drivetrain import add_drivetrain
+    mbs = exu.SystemContainer().AddSystem()
+    protocol = RunProtocol(settle_time=0.0, record_time=0.01, resolution=100.0, solver_profile="fast",
+                           kernels="python")
+    items = add_drivetrain(mbs, get_preset("daneshi_far_2012"), protocol, fidelity="planar")
+    return mbs, items
+
+
+def test_the_planar_kernel_carries_t_em_on_the_sun_rotation():
+    """Fast profile, planar, generator on the sun: no T_em load; the connector's force is the meshes' kernel
+    plus the generator's own torque formula T_em(θ_sun, ψ) on the sun's rotation (coordinate 2) and nothing
+    else, at the start state and at a disturbed one; each call's state is recorded for the pre-step."""
+    from mbs_models import kernels as _kernels
+    mbs, items = _planar_fast_build()
+    stage, generator = items.stage, items.generator
+    assert generator.torque_load is None
+    connector = stage.mesh_connectors[0]
+    force = mbs.GetObjectParameter(connector, "forceUserFunction")
+    force = force["function"] if isinstance(force, dict) else force
+    desc = stage.law.description(fidelity="planar")
+    desc["ring_body"] = stage.node_ring is not None
+    meshes = _kernels.compile_kernels(desc, "python")
+    mbs.Assemble()
+    nodes = [int(n) for n in mbs.GetObjectParameter(connector, "nodeNumbers")]
+    q0 = np.concatenate([np.ravel(mbs.GetNodeParameter(n, "initialCoordinates")) for n in nodes])
+    v0 = np.concatenate([np.ravel(mbs.GetNodeParameter(n, "initialVelocities")) for n in nodes])
+    rng = np.random.default_rng(3)
+    for q, v in ((q0, v0), (q0 + 1e-7 * rng.standard_normal(q0.size), v0 + 1e-3 * rng.standard_normal(v0.size))):
+        fused = np.array(force(mbs, 0.0, connector, q.tolist(), v.tolist()))
+        alone = np.array(meshes.evaluate_force(0.0, q, v))
+        torque = generator.torque(0.0, float(q[2]))
+        assert abs(torque) > 20.0  # full load: T_em is about minus the rated 26 N m
+        expected = alone.copy()
+        expected[2] += torque
+        np.testing.assert_allclose(fused, expected, rtol=1e-12, atol=1e-9 * abs(torque))
+        assert stage.extra["last_call"][0] == 0.0 and list(stage.extra["last_call"][1]) == q.tolist()
+
+
+def test_t_em_in_the_planar_kernel_leaves_the_line_table_unchanged(monkeypatch):
+    """The same short planar run with T_em as a load of its own (the generator's LoadCoordinate, its user
+    function reading the fluxes) and inside the mesh kernel: line tables within 0.01 dB, equal speeds."""
+    from mbs_models.stage_planetary import PlanetaryModel
+    protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast")
+    params = get_preset("daneshi_far_2012")
+    fused = run_drivetrain(params, protocol, fidelity="planar")
+    monkeypatch.setattr(PlanetaryModel, "can_fuse_output_torque", lambda self, items: items.fidelity == "torsional")
+    load = run_drivetrain(params, protocol, fidelity="planar")
+    assert len(fused.lines) == len(load.lines) >= 11
+    for a, b in zip(load.lines, fused.lines):
+        assert (a.signal, a.name) == (b.signal, b.name)
+        assert b.level_db == pytest.approx(a.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
+    assert fused.metadata["mean_speed_rpm"]["sun"] == pytest.approx(load.metadata["mean_speed_rpm"]["sun"], rel=1e-9)
