@@ -19,6 +19,7 @@ import numpy as np
 
 from mbs_models.gearbox import as_chain, model_of
 from mbs_models.kinematics import FIDELITIES, absolute_angle_newton_tolerance
+from mbs_models.planar import planar_linear_solver
 from mbs_models.stage_planetary import load_sharing  # noqa: F401  (part of this module's API)
 from mbs_models.validation import ParameterError, require_choice
 from mbs_models.waveforms import JUMPING
@@ -315,6 +316,8 @@ def _solve(mbs, protocol: RunProtocol, items, watchdog, diagnose, jacobian_per_s
     initialize_flux_rates(mbs, items.generator)
     ss = simulation_settings(protocol, jacobian_per_step=jacobian_per_step, newton_tolerance=newton_tolerance,
                              kernel_form=items.generator.flux_equations == "kernel")
+    if protocol.solver_profile == "fast" and any(st.fidelity == "planar" for st in items.gearbox.stages):
+        planar_linear_solver(ss)  # the LU, not the inverse: the planar system is about three times larger
     solve_start = wallclock.perf_counter()
     # Exudyn prints its warnings and failure reports to stdout, which would corrupt --json output;
     # a failure is reported by RunDiverged instead.

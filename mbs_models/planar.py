@@ -244,3 +244,18 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                # (ObjectConnectorCoordinateSpringDamper), {planetI: (connector,)} for a pin bearing
                # (ObjectConnectorCartesianSpringDamper, carrier pin point to planet centre)
                "bearing_connectors": bearings})
+
+
+def planar_linear_solver(simulation_settings) -> None:
+    """Set Eigen's dense LU (partial pivoting, ``exu.LinearSolverType.EigenDense``) as the linear solver of a run
+    with planar stages, instead of Exudyn's default EXUdense, which inverts the matrix.
+
+    Why: a planar stage's system is about three times the torsional one's (the paper's stage on the 'matrix'
+    flux equations: 15 body coordinates, 10 joint equations and 7 flux coordinates against 5 + 7), and the
+    inverse grows with its cube: measured on the paper's full-load run (Exudyn's solver timers, 0.3 s) the
+    factorization took 15-19 µs a step with EXUdense and 6-7 µs with the LU (the torsional system of 12: 1.1
+    µs either way; benchmarks/bench_stage.py --planar-split). The LU does not report a singular matrix as
+    EXUdense does; the Newton iteration it leaves unconverged still stops the run (SolverError, then the run's
+    diagnosis)."""
+    import exudyn as exu
+    simulation_settings.linearSolver.solverType = exu.LinearSolverType.EigenDense
