@@ -12,8 +12,9 @@ which the solver cut steps.
 torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
 body replayed alone on recorded inputs, stand-ins for single parts (a second connector of zero stand-ins: one
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
-with its pattern reused instead of the dense one), and Exudyn's own solver timers (factorization, residuals,
-constraints) for both fidelities.
+with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU), and Exudyn's own solver timers (factorization, residuals,
+constraints) for both fidelities; and the planar run as it was before T_em went into its kernel and the LU
+replaced the inverse ('as before'), in the same rounds.
 
     python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json]
 """
@@ -129,6 +130,9 @@ SPLIT_VARIANTS = {
     "twin connector (zero stand-ins)": _twin_connector,
     "bearings 1e12 N/m springs": "springs",
     "sparse LU (pattern reused)": "sparse",
+    "EXUdense (the inverse)": "inverse",
+    "T_em as a load of its own": "load",
+    "as before: T_em a load, EXUdense": "before",
 }
 
 
@@ -145,15 +149,22 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
         params = dataclasses.replace(params, gearbox=dataclasses.replace(params.gearbox, supports=StageSupports(
             sun=stiff, carrier=stiff, planet=stiff)))
     solve, settings, steady = run_module._solve, run_module.simulation_settings, run_module.check_steady_start
+    planar_solver = run_module.planar_linear_solver
     timers: dict = {}
 
     def timed_settings(*args, **kwargs):
         ss = settings(*args, **kwargs)
         ss.show.computationTime = True  # Exudyn's solver timers (printed only with printToConsole)
+        return ss
+
+    def linear_solver(ss):  # the planar run's choice (coupling.run._solve), or the variant's
         if change == "sparse":
             ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
             ss.linearSolver.reuseAnalyzedPattern = True
-        return ss
+        elif change in ("inverse", "before"):  # Exudyn's default solver, which planar runs used before the LU
+            ss.linearSolver.solverType = exu.LinearSolverType.EXUdense
+        else:
+            planar_solver(ss)
 
     def patched_solve(mbs, protocol, items, watchdog, *args, **kwargs):
         if callable(change):
@@ -163,14 +174,22 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
         timers.update({name: getattr(timer, name) for name in SPLIT_TIMERS + ("total",)})
         return out
     run_module._solve, run_module.simulation_settings = patched_solve, timed_settings
+    run_module.planar_linear_solver = linear_solver
     if change is not None:  # a stand-in's run need not keep the operating point: its timing is what counts
         run_module.check_steady_start = lambda *args: None
+    from mbs_models.stage_planetary import PlanetaryModel
+    can_fuse = PlanetaryModel.can_fuse_output_torque
+    if change in ("load", "before"):  # T_em as the generator's LoadCoordinate, as planar runs had it before
+        PlanetaryModel.can_fuse_output_torque = lambda self, items: items.fidelity == "torsional" and can_fuse(
+            self, items)
     try:
         protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
                                flux_equations=flux)
         result = run_module.run_drivetrain(params, protocol, fidelity=fidelity)
     finally:
         run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
+        run_module.planar_linear_solver = planar_solver
+        PlanetaryModel.can_fuse_output_torque = can_fuse
     st = result.metadata["solver_statistics"]
     steps = st["steps"]
     return {"us_per_step": 1e6 * st["solve_wall_s"] / steps, "newton_per_step": st["newton_iterations"] / steps,
@@ -242,8 +261,9 @@ def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000)
 
 def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel"), variants=None) -> dict:
     """µs per step of the paper's full-load run, torsional and planar, for each flux form, with each part of
-    the planar run switched to a stand-in in turn (interleaved rounds, medians): the part's cost is the full
-    run minus the stand-in run (the Python crossing stays, so that is its body). Exudyn's timers split the C++
+    the planar run switched to a stand-in in turn (interleaved rounds; each case's best round, the least
+    disturbed by other processes on a shared machine, with its timers; the median too): a part's cost is the
+    full run minus the stand-in run. Exudyn's timers split the C++
     part (factorization, residuals, constraints)."""
     import statistics
     variants = list(variants or SPLIT_VARIANTS)
@@ -259,13 +279,10 @@ def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel")
     for form in forms:
         out[form] = {"python bodies": {fidelity: _python_bodies(fidelity, form, seconds)
                                        for fidelity in ("torsional", "planar")}}
-    for (form, fidelity, variant), rs in runs.items():
-        out.setdefault(form, {})[f"{fidelity} {variant}"] = {
-            "us_per_step": statistics.median(r["us_per_step"] for r in rs),
-            "newton_per_step": statistics.median(r["newton_per_step"] for r in rs),
-            "jacobians_per_step": statistics.median(r["jacobians_per_step"] for r in rs),
-            "timers_us_per_step": {k: statistics.median(r["timers_us_per_step"][k] for r in rs)
-                                   for k in rs[0]["timers_us_per_step"]}}
+    for (form, fidelity, variant), rs in runs.items():  # the best round: the least disturbed by other processes
+        best = min(rs, key=lambda r: r["us_per_step"])
+        out.setdefault(form, {})[f"{fidelity} {variant}"] = dict(best, us_per_step_median=statistics.median(
+            r["us_per_step"] for r in rs))
     return out
 
 
@@ -276,11 +293,11 @@ def print_planar_split(split: dict) -> None:
         tors, full = cases["torsional full"], cases["planar full"]
         print(f"flux equations '{form}': planar {full['us_per_step']:.1f} µs/step against torsional "
               f"{tors['us_per_step']:.1f} ({full['us_per_step'] / tors['us_per_step']:.2f}x)")
-        print(f"  {'case':<36} {'µs/step':>8} {'saved':>7} {'Newton':>7} {'Jac':>5}")
+        print(f"  {'case (best round)':<36} {'µs/step':>8} {'saved':>7} {'Newton':>7} {'Jac':>5} {'median':>7}")
         for name, r in cases.items():
             saved = full["us_per_step"] - r["us_per_step"] if name.startswith("planar") else float("nan")
             print(f"  {name:<36} {r['us_per_step']:8.1f} {saved:7.1f} {r['newton_per_step']:7.2f} "
-                  f"{r['jacobians_per_step']:5.2f}")
+                  f"{r['jacobians_per_step']:5.2f} {r['us_per_step_median']:7.1f}")
         for fidelity, parts in bodies.items():
             print(f"  {fidelity} Python bodies alone (replayed): " + ", ".join(
                 f"{k} {v['us_per_step']:.1f} ({v['calls_per_step']:.2f} calls x {v['us_per_call']:.2f} µs)"

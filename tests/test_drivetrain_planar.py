@@ -322,3 +322,33 @@ def test_t_em_in_the_planar_kernel_leaves_the_line_table_unchanged(monkeypatch):
         assert (a.signal, a.name) == (b.signal, b.name)
         assert b.level_db == pytest.approx(a.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
     assert fused.metadata["mean_speed_rpm"]["sun"] == pytest.approx(load.metadata["mean_speed_rpm"]["sun"], rel=1e-9)
+
+
+def test_the_planar_lu_solver_leaves_the_line_table_unchanged(monkeypatch):
+    """A planar run on the fast profile solves with Eigen's dense LU; the same short run with Exudyn's EXUdense
+    (the inverse) gives the same line table within 0.01 dB and the same Newton iterations."""
+    import exudyn as exu
+
+    import coupling.run as run_module
+    chosen = []
+    original = run_module.planar_linear_solver
+
+    def spy(ss):
+        original(ss)
+        chosen.append(ss.linearSolver.solverType)
+    monkeypatch.setattr(run_module, "planar_linear_solver", spy)
+    protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast")
+    params = get_preset("daneshi_far_2012")
+    lu = run_drivetrain(params, protocol, fidelity="planar")
+    assert chosen == [exu.LinearSolverType.EigenDense]
+    monkeypatch.setattr(run_module, "planar_linear_solver", lambda ss: None)  # Exudyn's default, EXUdense
+    inverse = run_drivetrain(params, protocol, fidelity="planar")
+    assert len(lu.lines) == len(inverse.lines) >= 11
+    for a, b in zip(inverse.lines, lu.lines):
+        assert (a.signal, a.name) == (b.signal, b.name)
+        assert b.level_db == pytest.approx(a.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
+    assert (lu.metadata["solver_statistics"]["newton_iterations"]
+            == inverse.metadata["solver_statistics"]["newton_iterations"])
+    monkeypatch.setattr(run_module, "planar_linear_solver", spy)
+    run_drivetrain(params, protocol)  # the torsional run keeps Exudyn's default
+    assert len(chosen) == 1
