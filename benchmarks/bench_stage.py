@@ -202,24 +202,11 @@ def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000)
     load (separate form) and the pre-step. A run counts their calls and records their first ``replay`` inputs;
     afterwards each is called again on those inputs (best of 3): µs per call × calls per step. The crossing
     into Python (argument lists, the result's conversion) is not in it."""
-    import math
     import coupling.run as run_module
     from coupling.protocol import RunProtocol
     solve = run_module._solve
-    found: dict = {}
-    calls: dict = {}
-    recorded: dict = {}
-
-    def recording(name, function):
-        calls[name], recorded[name] = 0, []
-        found[name] = function
-
-        def wrapper(*args):
-            calls[name] += 1
-            if len(recorded[name]) < replay:
-                recorded[name].append(args)
-            return function(*args)
-        return wrapper
+    recorder = Recorder(replay)
+    recording = recorder.wrap
 
     def patched_solve(mbs, protocol, items, watchdog, *args, **kwargs):
         connector = items.stage.mesh_connectors[0]
@@ -242,21 +229,46 @@ def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000)
         result = run_module.run_drivetrain(get_preset("daneshi_far_2012"), protocol, fidelity=fidelity)
     finally:
         run_module._solve = solve
-    steps = result.metadata["solver_statistics"]["steps"]
-    out = {}
-    for name, function in found.items():
-        args_list = recorded[name]
-        if not args_list:
-            continue
-        best = math.inf
-        for _ in range(3):
-            start = time.perf_counter()
-            for args in args_list:
-                function(*args)
-            best = min(best, (time.perf_counter() - start) / len(args_list))
-        out[name] = {"us_per_call": 1e6 * best, "calls_per_step": calls[name] / steps,
-                     "us_per_step": 1e6 * best * calls[name] / steps}
-    return out
+    return recorder.timed(result.metadata["solver_statistics"]["steps"])
+
+
+class Recorder:
+    """Wraps user functions (:meth:`wrap`) to count their calls and keep their first ``replay`` inputs; then
+    :meth:`timed` calls each again on those inputs (best of 3 passes): the bodies alone, without the solver's
+    crossing into Python around them."""
+
+    def __init__(self, replay: int = 2000):
+        self.replay, self.functions, self.calls, self.recorded = replay, {}, {}, {}
+
+    def wrap(self, name: str, function):
+        calls, recorded, replay = self.calls, self.recorded.setdefault(name, []), self.replay
+        calls[name] = 0
+        self.functions[name] = function
+
+        def wrapper(*args):
+            calls[name] += 1
+            if len(recorded) < replay:
+                recorded.append(args)
+            return function(*args)
+        return wrapper
+
+    def timed(self, steps: int) -> dict:
+        """{name: {us_per_call, calls_per_step, us_per_step}} over ``steps`` solver steps."""
+        import math
+        out = {}
+        for name, function in self.functions.items():
+            args_list = self.recorded[name]
+            if not args_list:
+                continue
+            best = math.inf
+            for _ in range(3):
+                start = time.perf_counter()
+                for args in args_list:
+                    function(*args)
+                best = min(best, (time.perf_counter() - start) / len(args_list))
+            out[name] = {"us_per_call": 1e6 * best, "calls_per_step": self.calls[name] / steps,
+                         "us_per_step": 1e6 * best * self.calls[name] / steps}
+        return out
 
 
 def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel"), variants=None) -> dict:

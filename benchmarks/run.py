@@ -290,16 +290,9 @@ def step_split(spec: dict, seconds: float = 0.1, replay: int = 3000) -> dict:
     jac = mbs.GetObjectParameter(connector, "jacobianUserFunction")
     if isinstance(jac, dict) and callable(jac.get("function")):
         parts["jacobian"] = jac["function"]
-    calls = {name: 0 for name in parts}
-    recorded = {name: [] for name in parts}
-
-    def recording(name, function):
-        def wrapper(*args):
-            calls[name] += 1
-            if len(recorded[name]) < replay:
-                recorded[name].append(args)
-            return function(*args)
-        return wrapper
+    from bench_stage import Recorder  # benchmarks/ is this script's directory
+    recorder = Recorder(replay)
+    recording = recorder.wrap
     mbs.SetObjectParameter(connector, "forceUserFunction", recording("force", parts["force"]))
     if "jacobian" in parts:
         mbs.SetObjectParameter(connector, "jacobianUserFunction", recording("jacobian", parts["jacobian"]))
@@ -309,17 +302,7 @@ def step_split(spec: dict, seconds: float = 0.1, replay: int = 3000) -> dict:
     ss = simulation_settings(protocol, jacobian_per_step=items.jacobian_per_step)
     exu.SolveDynamic(mbs, ss, solverType=exu.DynamicSolverType.GeneralizedAlpha, storeSolver=True)
     steps = int(mbs.sys["dynamicSolver"].it.currentStepIndex) - 1
-    out = {}
-    for name, function in parts.items():
-        args = recorded[name]
-        best = math.inf
-        for _ in range(3):
-            start = time.perf_counter()
-            for a in args:
-                function(*a)
-            best = min(best, (time.perf_counter() - start) / len(args))
-        out[name] = {"us_per_call": 1e6 * best, "calls_per_step": calls[name] / steps,
-                     "us_per_step": 1e6 * best * calls[name] / steps}
+    out = recorder.timed(steps)
     out["kernels"] = "none" if items.stage.extra.get("kernels") is None else items.stage.extra["kernels"].backend
     return out
 

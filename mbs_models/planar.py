@@ -1,7 +1,8 @@
 """Planar fidelity of the planetary stage: rotation and in-plane translation of every member (docs/model.md section 3).
 
 Each member is a NodeRigidBody2D (x, y, θ; θ accumulates) with an ObjectRigidBody2D. Central members (sun,
-carrier, ring) are held to ground in x and y by a rigid joint (ObjectConnectorCoordinate, exact) or a bearing
+carrier, ring) are held to ground in x and y by a rigid joint (ObjectConnectorCoordinate, exact; a rigid sun and
+carrier share one ObjectConnectorCoordinateVector, the same four equations) or a bearing
 (ObjectConnectorCoordinateSpringDamper on x and on y: isotropic stiffness and damping); planets sit on the
 carrier on a rigid pin (ObjectJointRevolute2D) or a pin bearing (ObjectConnectorCartesianSpringDamper between
 the carrier's pin point and the planet centre). The ring is fixed (no body), or a body with its bearing and a
@@ -61,9 +62,10 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                      prefix: str = "stage", ground: tuple[int, int] | None = None):
     """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`."""
     import exudyn as exu
-    from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeRigid, NodePointGround,
-                                      NodeRigidBody2D, ObjectConnectorCartesianSpringDamper, ObjectConnectorCoordinate,
-                                      ObjectConnectorCoordinateSpringDamper, ObjectGenericODE2, ObjectJointRevolute2D,
+    from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeCoordinates, MarkerNodeRigid,
+                                      NodePointGround, NodeRigidBody2D, ObjectConnectorCartesianSpringDamper,
+                                      ObjectConnectorCoordinate, ObjectConnectorCoordinateSpringDamper,
+                                      ObjectConnectorCoordinateVector, ObjectGenericODE2, ObjectJointRevolute2D,
                                       ObjectRigidBody2D, SensorNode, SensorUserFunction)
 
     n = law.number_of_planets
@@ -105,8 +107,18 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
     ns, bs, ms = body("sun", gearbox.sun.translational_mass, inertia.inertia_sun, (0, 0), (0, 0), angles[0], speeds[0])
     nc, bc, mc = body("carrier", gearbox.carrier.mass if gearbox.carrier.mass is not None
                       else 2.0 * gearbox.carrier.equivalent_mass, j_car, (0, 0), (0, 0), angles[1], speeds[1])
-    hold(ms, supports.sun, "sun")
-    hold(mc, supports.carrier, "carrier")
+    if supports.sun.rigid and supports.carrier.rigid:
+        # x_s = y_s = x_c = y_c = 0 as one linear constraint object over both nodes' coordinates (the same four
+        # equations as four ObjectConnectorCoordinate; measured 0.5-1.3 µs a step less on the paper's run)
+        support_items.append(mbs.AddObject(ObjectConnectorCoordinateVector(
+            markerNumbers=[mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=ns)),
+                           mbs.AddMarker(MarkerNodeCoordinates(nodeNumber=nc))],
+            scalingMarker0=[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]],
+            scalingMarker1=[[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            offset=[0.0, 0.0, 0.0, 0.0])))
+    else:
+        hold(ms, supports.sun, "sun")
+        hold(mc, supports.carrier, "carrier")
     planets = []
     for i, psi in enumerate(law.planet_angles):
         ref = (a * math.cos(psi), a * math.sin(psi))
