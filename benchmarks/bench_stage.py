@@ -16,7 +16,8 @@ with its pattern reused, and Exudyn's default EXUdense, which inverts, instead o
 constraints) for both fidelities; and the planar run as it was before T_em went into its kernel and the LU
 replaced the inverse ('as before'), in the same rounds.
 
-    python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json]
+    python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json] [--config FILE]
+        [--variants "as before: T_em a load and EXUdense,..."]
 """
 from __future__ import annotations
 
@@ -132,17 +133,17 @@ SPLIT_VARIANTS = {
     "sparse LU (pattern reused)": "sparse",
     "EXUdense (the inverse)": "inverse",
     "T_em as a load of its own": "load",
-    "as before: T_em a load, EXUdense": "before",
+    "as before: T_em a load and EXUdense": "before",
 }
 
 
-def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
+def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=None) -> dict:
     """One run_drivetrain of the paper's preset at full load (fast profile, ``flux`` flux form) with one part
     switched to its stand-in (:data:`SPLIT_VARIANTS`); returns µs per step, Newton iterations and Jacobian
     updates per step, and Exudyn's solver timers per step [µs]."""
     import coupling.run as run_module
     from coupling.protocol import RunProtocol
-    params = get_preset("daneshi_far_2012")
+    params = params or get_preset("daneshi_far_2012")
     change = SPLIT_VARIANTS[variant]
     if change == "springs":
         stiff = Bearing(1e12, 0.0)
@@ -197,7 +198,7 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str) -> dict:
             "timers_us_per_step": {k: 1e6 * v / steps for k, v in timers.items()}}
 
 
-def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000) -> dict:
+def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000, params=None) -> dict:
     """µs per step of each Python function of the run alone: the mesh connector's force and Jacobian, the T_em
     load (separate form) and the pre-step. A run counts their calls and records their first ``replay`` inputs;
     afterwards each is called again on those inputs (best of 3): µs per call × calls per step. The crossing
@@ -226,7 +227,7 @@ def _python_bodies(fidelity: str, flux: str, seconds: float, replay: int = 2000)
     try:
         protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
                                flux_equations=flux)
-        result = run_module.run_drivetrain(get_preset("daneshi_far_2012"), protocol, fidelity=fidelity)
+        result = run_module.run_drivetrain(params or get_preset("daneshi_far_2012"), protocol, fidelity=fidelity)
     finally:
         run_module._solve = solve
     return recorder.timed(result.metadata["solver_statistics"]["steps"])
@@ -271,7 +272,8 @@ class Recorder:
         return out
 
 
-def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel"), variants=None) -> dict:
+def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel"), variants=None,
+                 params=None) -> dict:
     """µs per step of the paper's full-load run, torsional and planar, for each flux form, with each part of
     the planar run switched to a stand-in in turn (interleaved rounds; each case's best round, the least
     disturbed by other processes on a shared machine, with its timers; the median too): a part's cost is the
@@ -281,15 +283,15 @@ def planar_split(seconds: float = 0.3, rounds: int = 3, forms=("auto", "kernel")
     variants = list(variants or SPLIT_VARIANTS)
     cases = [(form, "torsional", "full") for form in forms] + [(form, "planar", v) for form in forms for v in variants]
     for form in forms:  # warm the kernels' cache and the imports
-        _split_run("planar", form, 0.01, "full")
-        _split_run("torsional", form, 0.01, "full")
+        _split_run("planar", form, 0.01, "full", params)
+        _split_run("torsional", form, 0.01, "full", params)
     runs: dict = {case: [] for case in cases}
     for _ in range(rounds):
         for case in cases:
-            runs[case].append(_split_run(case[1], case[0], seconds, case[2]))
+            runs[case].append(_split_run(case[1], case[0], seconds, case[2], params))
     out = {}
     for form in forms:
-        out[form] = {"python bodies": {fidelity: _python_bodies(fidelity, form, seconds)
+        out[form] = {"python bodies": {fidelity: _python_bodies(fidelity, form, seconds, params=params)
                                        for fidelity in ("torsional", "planar")}}
     for (form, fidelity, variant), rs in runs.items():  # the best round: the least disturbed by other processes
         best = min(rs, key=lambda r: r["us_per_step"])
@@ -327,10 +329,17 @@ def main() -> None:
     parser.add_argument("--planar-split", action="store_true",
                         help="the paper's drive-train run, planar against torsional, part by part (stand-ins)")
     parser.add_argument("--seconds", type=float, default=0.3, help="simulated time of each --planar-split run [s]")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of --planar-split (medians)")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of --planar-split")
+    parser.add_argument("--config", help="--planar-split on this configuration file instead of the paper's preset")
+    parser.add_argument("--variants", help="--planar-split: only these stand-ins (comma-separated names; 'full' always)")
     args = parser.parse_args()
     if args.planar_split:
-        split = planar_split(args.seconds, args.rounds)
+        params = None
+        if args.config:
+            from coupling.config import load_config
+            params = load_config(args.config)
+        variants = ["full"] + [v.strip() for v in args.variants.split(",") if v.strip()] if args.variants else None
+        split = planar_split(args.seconds, args.rounds, variants=variants, params=params)
         print(json.dumps(split, indent=2)) if args.json else print_planar_split(split)
         return
     results = {name: bench(case, args.steps) for name, case in CASES.items()}
