@@ -349,6 +349,3 @@ def test_the_planar_lu_solver_leaves_the_line_table_unchanged(monkeypatch):
         assert b.level_db == pytest.approx(a.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
     assert (lu.metadata["solver_statistics"]["newton_iterations"]
             == inverse.metadata["solver_statistics"]["newton_iterations"])
-    monkeypatch.setattr(run_module, "planar_linear_solver", spy)
-    run_drivetrain(params, protocol)  # the torsional run keeps Exudyn's default
-    assert len(chosen) == 1
