@@ -10,11 +10,11 @@ which the solver cut steps.
 
 ``--planar-split`` instead times the paper's whole drive-train run at full load (fast profile, each flux form),
 torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
-body replayed alone on recorded inputs, stand-ins for single parts (a second connector of zero stand-ins: one
+body replayed alone on recorded inputs; stand-ins for single parts (a second connector of zero stand-ins: one
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
-with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU), and Exudyn's own solver timers (factorization, residuals,
-constraints) for both fidelities; and the planar run as it was before T_em went into its kernel and the LU
-replaced the inverse ('as before'), in the same rounds.
+with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU); Exudyn's own
+solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
+T_em went into its kernel and the LU replaced the inverse ('as before'), in the same rounds.
 
     python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json] [--config FILE]
         [--variants "as before: T_em a load and EXUdense,..."]
@@ -331,7 +331,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=0.3, help="simulated time of each --planar-split run [s]")
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of --planar-split")
     parser.add_argument("--config", help="--planar-split on this configuration file instead of the paper's preset")
-    parser.add_argument("--variants", help="--planar-split: only these stand-ins (comma-separated names; 'full' always)")
+    parser.add_argument("--variants",
+                        help="--planar-split: only these stand-ins (comma-separated names; 'full' always)")
     args = parser.parse_args()
     if args.planar_split:
         params = None

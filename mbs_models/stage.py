@@ -36,9 +36,9 @@ from .kinematics import (FIDELITIES, MeshHistory, StageMeshLaw, check_time_step,
 from .parameters import GearboxParameters, stage_inertia
 from .planar import add_planar_stage
 from .stage_functions import (PlanetMeshFunctions, _add_kernel_sun_torque, _add_planar_kernel_sun_torque,  # noqa: F401
-                              _grouped_force_function, _grouped_jacobian_function, _kernel_extra, _kernel_functions, _mesh_sensor_functions,
-                              _per_mesh_force_function, _stage_kernels, _use_planar_kernels, all_transmission_errors,
-                              initial_state, planet_mesh_functions)
+                              _grouped_force_function, _grouped_jacobian_function, _kernel_extra, _kernel_functions,
+                              _mesh_sensor_functions, _per_mesh_force_function, _stage_kernels, _use_planar_kernels,
+                              all_transmission_errors, initial_state, planet_mesh_functions)
 from .stage_items import PlanetaryStageItems
 from .validation import ParameterError, require_choice, require_finite, require_non_negative
 
