@@ -289,9 +289,11 @@ def add_generator(mbs: exu.MainSystem, generator: GeneratorParameters, grid: Gri
                 name=f"{name}_voltage_unit", referenceCoordinates=[0.0], initialCoordinates=[1.0],
                 numberOfODE1Coordinates=1)))
             system = flux_system_function(a0, ac, a_s, grid, kernels)
+            start_matrix = np.zeros((7, 7))
+            system(theta_start, 0.0, start_matrix)
             flux_object = int(mbs.AddObject(eii.ObjectGenericODE1(
                 name=f"{name}_flux_equations", nodeNumbers=[flux_node, unit_node],
-                systemMatrix=system(theta_start, 0.0), rhsVector=[0.0] * 7)))
+                systemMatrix=start_matrix, rhsVector=[0.0] * 7)))
             pre_step = _fast_pre_step(set_parameter, exu.ObjectIndex(flux_object), system, h, pole_pairs, theta_ref,
                                       omega_ref, rc, rotor_state, rotor_angle, rotor_speed, rotor_voltage)
 
@@ -386,16 +388,17 @@ def add_machine_connector(mbs: exu.MainSystem, items: GeneratorItems, kernels: s
 
 def flux_system_source(a0: np.ndarray, ac: np.ndarray, a_s: np.ndarray, grid: GridParameters,
                        name: str = "flux_system") -> str:
-    """Source of ``flux_system(theta, t)`` → the 7x7 A'(θ, t) = [[A₀ + cos θ A_c + sin θ A_s, b(t)], [0, 0]] of
-    the 'matrix' flux equations with the voltage as the column of a unit coordinate: b(t) = [v_s(t), 0, 0, 0]
-    (:func:`electrical.grid.voltage_function`'s grid: unbalance and harmonics included). Every entry is written
-    out with its constants, zero terms left out."""
+    """Source of ``flux_system(theta, t, A)``, which fills the 7x7 array A with A'(θ, t) = [[A₀ + cos θ A_c +
+    sin θ A_s, b(t)], [0, 0]] of the 'matrix' flux equations with the voltage as the column of a unit coordinate:
+    b(t) = [v_s(t), 0, 0, 0] (:func:`electrical.grid.voltage_function`'s grid: unbalance and harmonics included).
+    Every entry is written out with its constants, zero terms left out. The caller's array: allocating and
+    returning one would cost more than the entries (0.8 µs a call with numba's JIT, 1.8 µs ahead of time)."""
     from electrical.machine_kernel import emit_stator_voltage
     from mbs_models.codegen import Writer, assemble, literal
     w = Writer()
     w("c = cos(theta)")
     w("s = sin(theta)")
-    w("A = np.zeros((7, 7))")
+    w("A[:, :] = 0.0")
     for i in range(6):
         for j in range(6):
             terms = ([literal(a0[i, j])] if a0[i, j] != 0.0 else []) + \
@@ -405,16 +408,16 @@ def flux_system_source(a0: np.ndarray, ac: np.ndarray, a_s: np.ndarray, grid: Gr
                 w(f"A[{i}, {j}] = " + " + ".join(terms))
     for k, v in enumerate(emit_stator_voltage(w, grid)):
         w(f"A[{k}, 6] = {v}")
-    w("return A")
-    return assemble(w.tables, [(name, ["theta", "t"], w.lines)])
+    w("return 0.0")
+    return assemble(w.tables, [(name, ["theta", "t", "A"], w.lines)])
 
 
 def flux_system_function(a0, ac, a_s, grid: GridParameters, kernels: str | None = "auto") -> Callable:
-    """``flux_system(theta, t)`` of :func:`flux_system_source`, loaded by :func:`mbs_models.kernels.load_source`
-    (numba when ``kernels`` resolves to it, else plain Python)."""
+    """``flux_system(theta, t, A)`` of :func:`flux_system_source` (fills the 7x7 float64 array A), loaded by
+    :func:`mbs_models.kernels.load_source` (numba when ``kernels`` resolves to it, else plain Python)."""
     from mbs_models.kernel_cache import load_source, resolve_backend
     backend = resolve_backend(kernels or "auto") or "python"
-    functions, _ = load_source(flux_system_source(a0, ac, a_s, grid), {"flux_system": 2}, backend)
+    functions, _ = load_source(flux_system_source(a0, ac, a_s, grid), {"flux_system": (2, (2,))}, backend)
     return functions["flux_system"]
 
 
@@ -426,6 +429,7 @@ def _fast_pre_step(set_parameter, flux_object, system, h, pole_pairs, theta_ref,
     of the unit coordinate's column)."""
     record = rotor_state if rotor_state is not None else [None, None, None]
     tolerance = 1e-6 * h
+    matrix = np.zeros((7, 7))  # filled at every step (SetObjectParameter copies it)
     p_h, p_omega, p_omega_h = pole_pairs * h, pole_pairs * omega_ref, pole_pairs * omega_ref * h
 
     def pre_step(mbs_, t: float) -> None:
@@ -434,7 +438,7 @@ def _fast_pre_step(set_parameter, flux_object, system, h, pole_pairs, theta_ref,
             theta = theta_ref + pole_pairs * record[1][rc] + p_omega * last_t + p_h * record[2][rc] + p_omega_h
         else:
             theta = rotor_angle(t - h) + p_h * rotor_speed()
-        matrix = system(theta, t)
+        system(theta, t, matrix)
         if rotor_voltage is not None:   # the unit coordinate's column, rows 3-5 (three scalar stores: 0.4 µs)
             matrix[3, 6], matrix[4, 6], matrix[5, 6] = rotor_voltage.tolist()
         set_parameter(flux_object, "systemMatrix", matrix)

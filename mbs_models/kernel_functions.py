@@ -30,8 +30,11 @@ class StageKernels:
         return self.force(float(t), *map(float, q), *map(float, v), *map(float, fluxes), *self.force_arguments)
 
     def evaluate_jacobian(self, t: float, q, f_ode2: float, f_ode2_t: float):
-        """f_ode2·K + f_ode2_t·D at time t [s] and coordinates q (m×m array)."""
-        return self.jacobian(float(t), *map(float, q), float(f_ode2), float(f_ode2_t), *self.jacobian_arguments)
+        """f_ode2·K + f_ode2_t·D at time t [s] and coordinates q (a new m×m array)."""
+        import numpy as np
+        matrix = np.zeros((self.size, self.size))
+        self.jacobian(float(t), *map(float, q), float(f_ode2), float(f_ode2_t), *self.jacobian_arguments, matrix)
+        return matrix
 
 
 
@@ -80,9 +83,12 @@ def exudyn_jacobian_function(kernels: StageKernels) -> Callable:
     if jacobian is None:
         raise ParameterError("kernels", kernels.backend, "this description has no Jacobian kernel (planar)")
     oc, orr = kernels.jacobian_arguments
+    import numpy as np
+    matrix = np.zeros((kernels.size, kernels.size))  # one array, filled at every call (Exudyn copies it)
 
     def jac(mbs, t, item, q, q_t, f_ode2, f_ode2_t):
-        return jacobian(t, *q, f_ode2, f_ode2_t, oc, orr)
+        jacobian(t, *q, f_ode2, f_ode2_t, oc, orr, matrix)
+        return matrix
     return jac
 
 

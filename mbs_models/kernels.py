@@ -193,17 +193,19 @@ def _gradients_torsional(desc: dict) -> list[dict[int, float]]:
 
 
 def torsional_jacobian_source(desc: dict, name: str = "jacobian") -> str:
-    """Source of ``jacobian(t, q.., f_ode2, f_ode2_t)`` → m×m numpy array f_ode2·Σ k g gᵀ + f_ode2_t·Σ d g gᵀ."""
+    """Source of ``jacobian(t, q.., f_ode2, f_ode2_t, Oc, Or, J)``, which fills the m×m array J with
+    f_ode2·Σ k g gᵀ + f_ode2_t·Σ d g gᵀ (into the caller's array: allocating and returning one costs more than
+    the entries, 0.8 µs a call with numba's JIT and 1.8 µs compiled ahead of time)."""
     check_description(desc)
-    m = _torsional_size(desc)
     tables: list[str] = []
     w = _Writer(tables)
     entries = _emit_torsional_stiffness(w, desc)
-    w(f"J = np.zeros(({m}, {m}))")
+    w("J[:, :] = 0.0")
     for (a, b), value in entries.items():
         w(f"J[{a}, {b}] = {value}")
-    w("return J")
-    args = ["t"] + [f"q{j}" for j in range(m)] + ["f_ode2", "f_ode2_t", "Oc", "Or"]
+    w("return 0.0")
+    m = _torsional_size(desc)
+    args = ["t"] + [f"q{j}" for j in range(m)] + ["f_ode2", "f_ode2_t", "Oc", "Or", "J"]
     return _assemble(tables, [(name, args, w.lines)])
 
 
@@ -374,7 +376,7 @@ def stage_source(desc: dict) -> tuple[str, dict[str, int]]:
         src = _merge(force, jac)
         m = _torsional_size(desc)
         return src, {"force": 1 + 2 * m + (6 if desc.get("sun_torque") else 0) + len(runtime_arguments(desc)),
-                     "jacobian": 5 + m}
+                     "jacobian": (5 + m, (2,))}
     force = planar_force_source(desc, "force")
     size = _planar_size(desc)
     runtime = len(runtime_arguments(desc))

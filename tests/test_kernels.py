@@ -542,7 +542,8 @@ def test_flux_system_kernel_is_eq_6_with_the_voltage_column(unbalanced):
     for backend in ("python", "numba") if K.numba_available() and unbalanced else ("python",):
         system = flux_system_function(-r * g0, -r * gc, -r * gs, grid, backend)
         for theta, t in ((0.3, 0.0), (-2.1, 0.0123), (40.0, 7.77)):
-            a = np.asarray(system(theta, t))
+            a = np.full((7, 7), np.nan)  # the kernel fills every entry, zeros included
+            system(theta, t, a)
             expected = -r * (g0 + math.cos(theta) * gc + math.sin(theta) * gs)
             assert_close(a[:6, :6], expected, rel=1e-13)
             assert_close(a[:3, 6], voltage(t), rel=1e-13)
