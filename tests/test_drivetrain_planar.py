@@ -273,8 +273,9 @@ def _planar_fast_build():
 
     from coupling.drivetrain import add_drivetrain
     mbs = exu.SystemContainer().AddSystem()
+    # the separate flux equations: T_em fused into the planar mesh kernel ('auto' carries the fluxes there too)
     protocol = RunProtocol(settle_time=0.0, record_time=0.01, resolution=100.0, solver_profile="fast",
-                           kernels="python")
+                           kernels="python", flux_equations="separate")
     items = add_drivetrain(mbs, get_preset("daneshi_far_2012"), protocol, fidelity="planar")
     return mbs, items
 
@@ -313,7 +314,9 @@ def test_t_em_in_the_planar_kernel_leaves_the_line_table_unchanged(monkeypatch):
     """The same short planar run with T_em as a load of its own (the generator's LoadCoordinate, its user
     function reading the fluxes) and inside the mesh kernel: line tables within 0.01 dB, equal speeds."""
     from mbs_models.stage_planetary import PlanetaryModel
-    protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast")
+    # the separate flux equations: where T_em goes is their question ('auto' carries T_em with the fluxes)
+    protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast",
+                           flux_equations="separate")
     params = get_preset("daneshi_far_2012")
     fused = run_drivetrain(params, protocol, fidelity="planar")
     monkeypatch.setattr(PlanetaryModel, "can_fuse_output_torque", lambda self, items: items.fidelity == "torsional")
