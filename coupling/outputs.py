@@ -81,10 +81,15 @@ def write_run_figures(result: RunResult, out: Path, params: DrivetrainParameters
     return paths
 
 
+def input_series_names(result: RunResult) -> dict[str, str]:
+    """The series names of the chain's input member, {"angle", "speed"} (``metadata['input_series']``; a result
+    written before it was recorded: the paper stage's carrier)."""
+    return result.metadata.get("input_series") or {"angle": "theta_carrier", "speed": "omega_carrier"}
+
+
 def input_series(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
-    """(angle [rad], speed [rad/s]) of the chain's input member over the record (the carrier of the paper's
-    stage; ``metadata['input_series']`` names them)."""
-    names = result.metadata.get("input_series") or {"angle": "theta_carrier", "speed": "omega_carrier"}
+    """(angle [rad], speed [rad/s]) of the chain's input member over the record (:func:`input_series_names`)."""
+    names = input_series_names(result)
     return result.series[names["angle"]], result.series[names["speed"]]
 
 
@@ -109,7 +114,7 @@ def write_wind_figures(result: RunResult, out: Path, params: DrivetrainParameter
     if set(marks) == {"f_m"}:  # the paper's stage: the mesh at the ring's tooth count, and its second harmonic
         marks = {"mesh Z_r": marks["f_m"], "2 Z_r": 2.0 * marks["f_m"]}
     top = max(marks.values(), default=float(orders.frequency[-1]) / 3.5)
-    shaft = result.metadata.get("input_series", {}).get("angle", "theta_carrier")[len("theta_"):].replace("_", " ")
+    shaft = input_series_names(result)["angle"][len("theta_"):].replace("_", " ")
     paths = {"order_spectrum": plots.plot_order_spectrum(
         orders, out / f"{prefix}order_spectrum.png", f"T_em over the {shaft} angle ({params.name}, {wind})",
         f"T_em amplitude ({plots.torque_db_reference(rated)})", marks=marks,
