@@ -179,14 +179,21 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
     period = max(1, every // 2)  # the Jacobian is called once a step, the force twice
     counter = [period]
 
+    def watch(mbs, t):
+        check = hook[0]
+        if check is not None and not check(mbs, t):
+            raise StepHookStopped(t)
+
+    native = _native_flux_form_functions(kernels, tail[len(kernels.arguments):], matrix, watch, period, container)
+    if native is not None:
+        return native
+
     def force_function(mbs, t, item, q, q_t):
         return force(t, *q, *q_t, *tail)
 
     def watch_now(mbs, t):
         counter[0] = period
-        watch = hook[0]
-        if watch is not None and not watch(mbs, t):
-            raise StepHookStopped(t)
+        watch(mbs, t)
 
     if container is None:
         def jacobian_function(mbs, t, item, q, q_t, f_ode2, f_ode2_t):
@@ -207,3 +214,14 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
             return container
     return force_function, jacobian_function
 
+
+
+def _native_flux_form_functions(kernels: FluxFormKernels, arrays: tuple, matrix, watch: Callable, period: int,
+                                container) -> tuple[Callable, Callable] | None:
+    """The same two user functions as C builtins for compiled kernels
+    (:func:`mbs_models.kernel_native.flux_form_user_functions`), or None (the plain-Python backend, or that path
+    off or unavailable: the functions above serve, with the same results)."""
+    if kernels.backend != "numba":
+        return None
+    from . import kernel_native
+    return kernel_native.flux_form_user_functions(kernels, arrays, matrix, watch, period, container)

@@ -1,0 +1,597 @@
+"""The flux form's Exudyn user functions as C builtins: the generated kernel text translated to C and wrapped in
+functions that Exudyn calls directly (docs/model.md section 12).
+
+Why: in the flux form a step makes three calls into Python (two forces, one Jacobian). With the kernels
+compiled by numba (ahead of time or JIT) each call still runs a Python function that unpacks Exudyn's two
+lists into about 30 float arguments, and numba's wrapper then parses them one by one and boxes the returned
+tuple: about 1 µs a call for about 0.15 µs of arithmetic (``benchmarks/run.py`` reports the split). Here the
+same kernel text becomes one C function per kernel, and a small C wrapper reads Exudyn's lists, the runtime
+floats and the arrays (the rotor voltages, the trapezoidal flux state, the Jacobian) bound once, and returns
+the tuple, so a call enters no Python bytecode at all.
+
+The translation is of the generated text itself (:mod:`mbs_models.codegen`: straight-line float arithmetic,
+``if``/``elif``/``else``, ``cos``/``sin``/``floor``/``int``, float arrays indexed by constants or truncated
+floats, module-level tables), parsed with :mod:`ast`: one law, one generator, and this is only its other
+compiler. Every binary operation keeps the text's order and grouping and the C compiler contracts nothing
+(``-ffp-contract=off``), so the results equal numba's to the last bit (``tests/test_kernel_native.py``). A text
+with anything outside that subset raises :class:`Unsupported`, and the caller keeps numba's functions.
+
+The compiled module lives next to the ahead-of-time kernels (:mod:`mbs_models.kernel_aot`, same cache
+directory, hash sidecar and ``unavailable`` marker): ``<module name>/gearsig_native.<ext>``. It needs the C
+compiler numba's ahead-of-time path uses; ``GEARSIG_KERNEL_NATIVE=0`` turns it off.
+"""
+from __future__ import annotations
+
+import ast
+import os
+import shutil
+import sys
+import tempfile
+import warnings
+from typing import Callable
+
+from . import kernel_aot
+
+NATIVE_ENVIRONMENT = "GEARSIG_KERNEL_NATIVE"
+EXTENSION_NAME = "gearsig_native"
+_C_FUNCTIONS = {"cos": "cos", "sin": "sin", "floor": "floor", "sqrt": "sqrt", "exp": "exp", "tanh": "tanh",
+                "abs": "fabs", "atan2": "atan2"}
+
+
+class Unsupported(ValueError):
+    """The kernel text holds a construct this translator does not know (the numba functions are used)."""
+
+
+def enabled() -> bool:
+    """False when ``GEARSIG_KERNEL_NATIVE`` (or ``GEARSIG_KERNEL_AOT``) is '0', 'off', 'no' or 'false'."""
+    off = ("0", "off", "no", "false")
+    return os.environ.get(NATIVE_ENVIRONMENT, "1").strip().lower() not in off and kernel_aot.enabled()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Translation of the generated text to C
+# ---------------------------------------------------------------------------------------------------------
+
+class _Function:
+    """One generated function: ``scalars`` float parameters (read from x[]), then arrays (a[k]; 2-D ones
+    indexed row-major with their row length n1[k])."""
+
+    def __init__(self, node: ast.FunctionDef, scalars: int, dims: tuple[int, ...], tables: dict[str, int]):
+        names = [a.arg for a in node.args.args]
+        if len(names) != scalars + len(dims):
+            raise Unsupported(f"{node.name}: {len(names)} parameters, expected {scalars} + {len(dims)}")
+        self.node, self.tables = node, tables
+        self.scalars = names[:scalars]
+        self.arrays = dict(zip(names[scalars:], range(len(dims))))
+        self.dims = dict(zip(names[scalars:], dims))
+        self.locals: list[str] = []
+        self.returns: int | None = None
+
+    # --- names --------------------------------------------------------------------------------------------
+    def _local(self, name: str) -> str:
+        if name in self.arrays or name in self.tables:
+            raise Unsupported(f"assignment to the array {name}")
+        if name not in self.scalars and name not in self.locals:
+            self.locals.append(name)
+        return "v_" + name
+
+    # --- expressions --------------------------------------------------------------------------------------
+    def expr(self, e) -> str:
+        if isinstance(e, ast.Constant) and isinstance(e.value, (int, float)) and not isinstance(e.value, bool):
+            return repr(float(e.value))
+        if isinstance(e, ast.Name):
+            if e.id in self.scalars or e.id in self.locals:
+                return "v_" + e.id
+            raise Unsupported(f"the name {e.id} is read before it is assigned (or is an array)")
+        if isinstance(e, ast.BinOp):
+            ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+            if type(e.op) not in ops:
+                raise Unsupported(f"operator {type(e.op).__name__}")
+            return f"({self.expr(e.left)} {ops[type(e.op)]} {self.expr(e.right)})"
+        if isinstance(e, ast.UnaryOp):
+            if isinstance(e.op, ast.USub):
+                return f"(-{self.expr(e.operand)})"
+            if isinstance(e.op, ast.UAdd):
+                return self.expr(e.operand)
+            if isinstance(e.op, ast.Not):
+                return f"(!{self.cond(e.operand)})"
+            raise Unsupported(f"unary {type(e.op).__name__}")
+        if isinstance(e, ast.Call) and isinstance(e.func, ast.Name) and not e.keywords:
+            name, args = e.func.id, [self.expr(a) for a in e.args]
+            if name == "int" and len(args) == 1:
+                return f"trunc({args[0]})"
+            if name in ("min", "max") and len(args) == 2:  # Python's: the first unless the second is beyond it
+                op = "<" if name == "min" else ">"
+                return f"(({args[1]}) {op} ({args[0]}) ? ({args[1]}) : ({args[0]}))"
+            if name in _C_FUNCTIONS:
+                return f"{_C_FUNCTIONS[name]}({', '.join(args)})"
+            raise Unsupported(f"call of {name}")
+        if isinstance(e, ast.Subscript):
+            return self.element(e)
+        if isinstance(e, ast.IfExp):
+            return f"({self.cond(e.test)} ? {self.expr(e.body)} : {self.expr(e.orelse)})"
+        raise Unsupported(f"expression {type(e).__name__}")
+
+    def index(self, e) -> str:
+        return f"(Py_ssize_t)({self.expr(e)})"
+
+    def element(self, e: ast.Subscript) -> str:
+        if not isinstance(e.value, ast.Name):
+            raise Unsupported("subscript of an expression")
+        name, s = e.value.id, e.slice
+        if name in self.tables:
+            return f"T_{name}[{self.index(s)}]"
+        if name not in self.arrays:
+            raise Unsupported(f"subscript of {name}")
+        k = self.arrays[name]
+        if self.dims[name] == 1:
+            return f"a[{k}][{self.index(s)}]"
+        if isinstance(s, ast.Tuple) and len(s.elts) == 2:
+            return f"a[{k}][{self.index(s.elts[0])} * n1[{k}] + {self.index(s.elts[1])}]"
+        raise Unsupported(f"2-D subscript of {name}")
+
+    def cond(self, e) -> str:
+        if isinstance(e, ast.Compare):
+            ops = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
+            parts, left = [], self.expr(e.left)
+            for op, right in zip(e.ops, e.comparators):
+                if type(op) not in ops:
+                    raise Unsupported(f"comparison {type(op).__name__}")
+                r = self.expr(right)
+                parts.append(f"({left} {ops[type(op)]} {r})")
+                left = r
+            return "(" + " && ".join(parts) + ")"
+        if isinstance(e, ast.BoolOp):
+            op = " && " if isinstance(e.op, ast.And) else " || "
+            return "(" + op.join(self.cond(v) for v in e.values) + ")"
+        if isinstance(e, ast.UnaryOp) and isinstance(e.op, ast.Not):
+            return f"(!{self.cond(e.operand)})"
+        return f"({self.expr(e)} != 0.0)"
+
+    # --- statements ---------------------------------------------------------------------------------------
+    def target(self, t) -> str:
+        if isinstance(t, ast.Name):
+            return self._local(t.id)
+        if isinstance(t, ast.Subscript):
+            return self.element(t)
+        raise Unsupported(f"assignment target {type(t).__name__}")
+
+    def _whole_array(self, t) -> str | None:
+        """``A[:, :]`` or ``A[:]``: the array's name, else None."""
+        if not (isinstance(t, ast.Subscript) and isinstance(t.value, ast.Name) and t.value.id in self.arrays):
+            return None
+        parts = t.slice.elts if isinstance(t.slice, ast.Tuple) else [t.slice]
+        if all(isinstance(p, ast.Slice) and p.lower is None and p.upper is None and p.step is None for p in parts):
+            return t.value.id
+        return None
+
+    def statements(self, body, indent: int, out: list[str]) -> None:
+        pad = "    " * indent
+        for s in body:
+            if isinstance(s, ast.Assign) and len(s.targets) == 1:
+                whole = self._whole_array(s.targets[0])
+                if whole is not None:
+                    k = self.arrays[whole]
+                    out.append(f"{pad}for (Py_ssize_t i_ = 0; i_ < len[{k}]; i_++) a[{k}][i_] = {self.expr(s.value)};")
+                    continue
+                value = self.expr(s.value)  # the value first: a new local is declared by its target
+                out.append(f"{pad}{self.target(s.targets[0])} = {value};")
+            elif isinstance(s, ast.AugAssign):
+                ops = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
+                if type(s.op) not in ops:
+                    raise Unsupported(f"augmented {type(s.op).__name__}")
+                if isinstance(s.target, ast.Name) and s.target.id not in self.locals + self.scalars:
+                    raise Unsupported(f"{s.target.id} updated before it is assigned")
+                target = self.target(s.target)
+                # x op= y is x = x op y: written so, the grouping is the text's
+                out.append(f"{pad}{target} = ({target} {ops[type(s.op)]} {self.expr(s.value)});")
+            elif isinstance(s, ast.If):
+                out.append(f"{pad}if {self.cond(s.test)} {{")
+                self.statements(s.body, indent + 1, out)
+                if s.orelse:
+                    out.append(f"{pad}}} else {{")
+                    self.statements(s.orelse, indent + 1, out)
+                out.append(f"{pad}}}")
+            elif isinstance(s, ast.Return):
+                if isinstance(s.value, ast.Tuple):
+                    if self.returns is not None and self.returns != len(s.value.elts):
+                        raise Unsupported("returns of different lengths")
+                    self.returns = len(s.value.elts)
+                    for k, v in enumerate(s.value.elts):
+                        out.append(f"{pad}out[{k}] = {self.expr(v)};")
+                elif not (isinstance(s.value, ast.Constant) or (isinstance(s.value, ast.Name)
+                                                                and s.value.id in self.arrays)):
+                    raise Unsupported("a return that is neither a tuple, a constant nor an argument array")
+                out.append(f"{pad}return;")
+            elif isinstance(s, ast.Pass):
+                continue
+            elif isinstance(s, ast.Expr) and isinstance(s.value, ast.Constant):
+                continue  # a docstring
+            else:
+                raise Unsupported(f"statement {type(s).__name__}")
+
+    def source(self) -> str:
+        body: list[str] = []
+        self.statements(self.node.body, 1, body)
+        head = [f"static void k_{self.node.name}(const double *x, double *const *a, const Py_ssize_t *n1, "
+                "const Py_ssize_t *len, double *out)", "{",
+                "    (void)a; (void)n1; (void)len; (void)out;"]
+        head += [f"    double v_{n} = x[{k}];" for k, n in enumerate(self.scalars)]
+        if self.locals:
+            head.append("    double " + ", ".join(f"v_{n} = 0.0" for n in self.locals) + ";")
+        return "\n".join(head + body + ["}", ""])
+
+
+def _arity_parts(count) -> tuple[int, tuple[int, ...]]:
+    floats, arrays = (count, ()) if isinstance(count, int) else count
+    if isinstance(arrays, int):
+        arrays = (1,) * arrays
+    return int(floats), tuple(arrays)
+
+
+def translate(source: str, arity: dict) -> tuple[str, dict[str, int | None]]:
+    """C text of the functions of ``arity`` in the generated ``source`` (as
+    :func:`mbs_models.kernel_cache.load_source` reads it): ``static void k_<name>(x, a, n1, len, out)``;
+    returns it with each function's number of returned values (None: it returns none). Raises
+    :class:`Unsupported` for anything outside the generated subset."""
+    tree = ast.parse(source)
+    tables: dict[str, int] = {}
+    lines = []
+    defs = {}
+    for node in tree.body:
+        if isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr)
+                                                             and isinstance(node.value, ast.Constant)):
+            continue
+        if isinstance(node, ast.Assign) and len(node.targets) == 1 and isinstance(node.targets[0], ast.Name) \
+                and isinstance(node.value, ast.Tuple):
+            values = []
+            for v in node.value.elts:
+                if isinstance(v, ast.UnaryOp) and isinstance(v.op, ast.USub) and isinstance(v.operand, ast.Constant):
+                    values.append(-float(v.operand.value))
+                elif isinstance(v, ast.Constant) and isinstance(v.value, (int, float)):
+                    values.append(float(v.value))
+                else:
+                    raise Unsupported("a table entry that is no number")
+            name = node.targets[0].id
+            tables[name] = len(values)
+            lines.append(f"static const double T_{name}[{max(1, len(values))}] = {{"
+                         + ", ".join(repr(v) for v in values) + "};")
+            continue
+        if isinstance(node, ast.FunctionDef):
+            defs[node.name] = node
+            continue
+        raise Unsupported(f"module-level {type(node).__name__}")
+    returns = {}
+    for name, count in arity.items():
+        if name not in defs:
+            raise Unsupported(f"no function {name}")
+        floats, dims = _arity_parts(count)
+        fn = _Function(defs[name], floats, dims, tables)
+        lines.append(fn.source())
+        returns[name] = fn.returns
+    return "\n".join(lines) + "\n", returns
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The wrapper: Exudyn's user functions of the flux form
+# ---------------------------------------------------------------------------------------------------------
+
+_WRAPPER = r"""
+#define MAXA 8
+typedef struct {
+    Py_ssize_t size, nruntime, narrays;
+    double runtime[64];
+    Py_buffer buffers[MAXA];
+    double *data[MAXA];
+    Py_ssize_t n1[MAXA], len[MAXA];
+    int matrix;             /* index of the Jacobian's array */
+    PyObject *watch, *fill, *container, *matrix_object;
+    long period, counter;
+} Bound;
+
+static const char *BOUND = "gearsig_native.bound";
+
+static void bound_free(PyObject *capsule)
+{
+    Bound *b = (Bound *)PyCapsule_GetPointer(capsule, BOUND);
+    if (!b) return;
+    for (Py_ssize_t k = 0; k < b->narrays; k++) PyBuffer_Release(&b->buffers[k]);
+    Py_XDECREF(b->watch); Py_XDECREF(b->fill); Py_XDECREF(b->container); Py_XDECREF(b->matrix_object);
+    PyMem_Free(b);
+}
+
+static int read_vector(PyObject *v, double *x, Py_ssize_t n)
+{
+    if (PyList_CheckExact(v) && PyList_GET_SIZE(v) == n) {
+        for (Py_ssize_t i = 0; i < n; i++) {
+            PyObject *e = PyList_GET_ITEM(v, i);
+            x[i] = PyFloat_CheckExact(e) ? PyFloat_AS_DOUBLE(e) : PyFloat_AsDouble(e);
+        }
+    } else {
+        PyObject *s = PySequence_Fast(v, "gearsig native kernel: coordinates must be a sequence");
+        if (!s) return -1;
+        if (PySequence_Fast_GET_SIZE(s) != n) {
+            PyErr_Format(PyExc_ValueError, "gearsig native kernel: %zd coordinates, expected %zd",
+                         PySequence_Fast_GET_SIZE(s), n);
+            Py_DECREF(s);
+            return -1;
+        }
+        PyObject **items = PySequence_Fast_ITEMS(s);
+        for (Py_ssize_t i = 0; i < n; i++) x[i] = PyFloat_AsDouble(items[i]);
+        Py_DECREF(s);
+    }
+    return PyErr_Occurred() ? -1 : 0;
+}
+
+/* forceUserFunction(mbs, t, item, q, q_t) -> tuple of the size generalized forces */
+static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
+    if (!b) return NULL;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "forceUserFunction(mbs, t, item, q, q_t) takes 5 arguments");
+        return NULL;
+    }
+    double x[1 + 2 * SIZE + 64], out[SIZE];
+    x[0] = PyFloat_AsDouble(args[1]);
+    if (x[0] == -1.0 && PyErr_Occurred()) return NULL;
+    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
+    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
+    k_force(x, b->data, b->n1, b->len, out);
+    PyObject *r = PyTuple_New(SIZE);
+    if (!r) return NULL;
+    for (Py_ssize_t i = 0; i < SIZE; i++) {
+        PyObject *f = PyFloat_FromDouble(out[i]);
+        if (!f) { Py_DECREF(r); return NULL; }
+        PyTuple_SET_ITEM(r, i, f);
+    }
+    return r;
+}
+
+/* jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) -> the container (or the array), filled */
+static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
+    if (!b) return NULL;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) takes 7 arguments");
+        return NULL;
+    }
+    if (--b->counter <= 0) {
+        b->counter = b->period;
+        if (b->watch != Py_None) {
+            PyObject *r = PyObject_CallFunctionObjArgs(b->watch, args[0], args[1], NULL);
+            if (!r) return NULL;
+            Py_DECREF(r);
+        }
+    }
+    double x[3 + 2 * SIZE + 64], dummy[1];
+    x[0] = PyFloat_AsDouble(args[1]);
+    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
+    x[1 + 2 * SIZE] = PyFloat_AsDouble(args[5]);
+    x[2 + 2 * SIZE] = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[3 + 2 * SIZE + k] = b->runtime[k];
+    k_jacobian(x, b->data, b->n1, b->len, dummy);
+    if (b->container == Py_None) {
+        Py_INCREF(b->matrix_object);
+        return b->matrix_object;
+    }
+    PyObject *r = PyObject_CallFunctionObjArgs(b->fill, b->matrix_object, Py_True, NULL);
+    if (!r) return NULL;
+    Py_DECREF(r);
+    Py_INCREF(b->container);
+    return b->container;
+}
+
+static PyMethodDef FORCE_DEF = {"force_function", (PyCFunction)(void (*)(void))force_function, METH_FASTCALL,
+                                "forceUserFunction(mbs, t, item, q, q_t) of the flux form (compiled)"};
+static PyMethodDef JACOBIAN_DEF = {"jacobian_function", (PyCFunction)(void (*)(void))jacobian_function,
+                                   METH_FASTCALL,
+                                   "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) (compiled)"};
+
+/* user_functions(runtime, arrays, matrix, watch, period, fill, container) -> (force, jacobian) */
+static PyObject *user_functions(PyObject *module, PyObject *args)
+{
+    PyObject *runtime, *arrays, *matrix, *watch, *fill, *container;
+    long period;
+    if (!PyArg_ParseTuple(args, "O!O!OOlOO", &PyTuple_Type, &runtime, &PyTuple_Type, &arrays, &matrix, &watch,
+                          &period, &fill, &container))
+        return NULL;
+    Py_ssize_t nr = PyTuple_GET_SIZE(runtime), na = PyTuple_GET_SIZE(arrays);
+    if (nr != NRUNTIME || na + 1 > MAXA || na != NARRAYS - 1) {
+        PyErr_Format(PyExc_ValueError, "gearsig native kernel: %zd runtime floats and %zd arrays, expected %d and %d",
+                     nr, na, NRUNTIME, NARRAYS - 1);
+        return NULL;
+    }
+    Bound *b = (Bound *)PyMem_Calloc(1, sizeof(Bound));
+    if (!b) return PyErr_NoMemory();
+    b->size = SIZE; b->nruntime = nr; b->period = period > 0 ? period : 1; b->counter = b->period;
+    for (Py_ssize_t k = 0; k < nr; k++) {
+        b->runtime[k] = PyFloat_AsDouble(PyTuple_GET_ITEM(runtime, k));
+        if (PyErr_Occurred()) { PyMem_Free(b); return NULL; }
+    }
+    PyObject *capsule = PyCapsule_New(b, BOUND, bound_free);
+    if (!capsule) { PyMem_Free(b); return NULL; }
+    for (Py_ssize_t k = 0; k <= na; k++) {
+        PyObject *arr = k < na ? PyTuple_GET_ITEM(arrays, k) : matrix;
+        int flags = PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE | PyBUF_FORMAT;
+        if (PyObject_GetBuffer(arr, &b->buffers[k], flags) < 0) { Py_DECREF(capsule); return NULL; }
+        b->narrays = k + 1;
+        Py_buffer *v = &b->buffers[k];
+        if (v->itemsize != 8 || !v->format || strcmp(v->format, "d") != 0) {
+            PyErr_SetString(PyExc_TypeError, "gearsig native kernel: arrays must be C-contiguous float64");
+            Py_DECREF(capsule);
+            return NULL;
+        }
+        b->data[k] = (double *)v->buf;
+        b->len[k] = v->len / 8;
+        b->n1[k] = v->ndim >= 2 ? v->shape[1] : b->len[k];
+    }
+    if (b->len[na] != (Py_ssize_t)SIZE * SIZE || b->n1[na] != SIZE) {
+        PyErr_Format(PyExc_ValueError, "gearsig native kernel: the Jacobian must be %d x %d", SIZE, SIZE);
+        Py_DECREF(capsule);
+        return NULL;
+    }
+    b->matrix = (int)na;
+    Py_INCREF(watch); b->watch = watch;
+    Py_INCREF(fill); b->fill = fill;
+    Py_INCREF(container); b->container = container;
+    Py_INCREF(matrix); b->matrix_object = matrix;
+    PyObject *f = PyCFunction_New(&FORCE_DEF, capsule);
+    PyObject *j = f ? PyCFunction_New(&JACOBIAN_DEF, capsule) : NULL;
+    Py_DECREF(capsule);
+    if (!j) { Py_XDECREF(f); return NULL; }
+    return Py_BuildValue("(NN)", f, j);
+}
+
+static PyMethodDef METHODS[] = {
+    {"user_functions", user_functions, METH_VARARGS,
+     "user_functions(runtime, arrays, matrix, watch, period, fill, container) -> (force, jacobian)"},
+    {NULL, NULL, 0, NULL}
+};
+
+static struct PyModuleDef MODULE = {PyModuleDef_HEAD_INIT, "gearsig_native", NULL, -1, METHODS};
+
+PyMODINIT_FUNC PyInit_gearsig_native(void) { return PyModule_Create(&MODULE); }
+"""
+
+
+def flux_form_c_source(source: str, size: int, runtime: int, arrays: int) -> str:
+    """The whole C module of a flux-form kernel text (:func:`mbs_models.kernels.flux_form_source`) with
+    ``size`` coordinates, ``runtime`` trailing floats and ``arrays`` 1-D arrays before the Jacobian."""
+    arity = {"force": (1 + 2 * size + runtime, (1,) * arrays),
+             "jacobian": (3 + 2 * size + runtime, (1,) * arrays + (2,))}
+    if runtime > 64:
+        raise Unsupported(f"{runtime} runtime floats (at most 64)")
+    kernels, returns = translate(source, arity)
+    if returns["force"] != size:
+        raise Unsupported(f"force returns {returns['force']} values, expected {size}")
+    head = ("/* Generated by gearsig from a kernel text (mbs_models.kernel_native); do not edit. */\n"
+            "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n#include <math.h>\n#include <string.h>\n"
+            f"#define SIZE {size}\n#define NRUNTIME {runtime}\n#define NARRAYS {arrays + 1}\n\n")
+    return head + kernels + _WRAPPER
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Compiling and loading
+# ---------------------------------------------------------------------------------------------------------
+
+def module_path(cache: str, name: str) -> str | None:
+    """Where the native module of kernel module ``name`` lives (whether or not it exists yet)."""
+    import importlib.machinery
+    base = kernel_aot.toolchain_directory(cache)
+    if base is None:
+        return None
+    return os.path.join(base, name, EXTENSION_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+
+def _compile(path: str, c_source: str) -> None:
+    with warnings.catch_warnings():  # numba.pycc is "pending deprecation": expected (as in kernel_aot)
+        warnings.simplefilter("ignore")
+        from numba.pycc.platform import Toolchain
+    tool = Toolchain()
+    directory = os.path.dirname(path)
+    os.makedirs(directory, mode=0o700, exist_ok=True)
+    build = tempfile.mkdtemp(dir=directory, prefix="native-build-")
+    try:
+        c_file = os.path.join(build, EXTENSION_NAME + ".c")
+        with open(c_file, "w") as f:
+            f.write(c_source)
+        # no contraction into fused multiply-adds: the same roundings as numba's code
+        flags = [] if sys.platform == "win32" else ["-ffp-contract=off", "-fno-fast-math", "-w"]
+        objects = tool.compile_objects([c_file], build, include_dirs=tool.get_python_include_dirs(),
+                                       extra_cflags=flags)
+        staged = os.path.join(build, os.path.basename(path))
+        tool.link_shared(staged, objects, tool.get_python_libraries(), tool.get_python_library_dirs(),
+                         export_symbols=["PyInit_" + EXTENSION_NAME])
+        digest = kernel_aot._file_hash(staged)
+        os.replace(staged, path)
+        kernel_aot._write_atomically(path + ".sha256", digest.encode())
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+
+
+_LOADED: dict[str, object] = {}
+_MARKER = "unavailable-native"
+
+
+def _import_module(path: str, name: str):
+    """The module at ``path`` if its hash file matches its content and it imports, else None."""
+    import importlib.util
+    try:
+        with open(path + ".sha256") as f:
+            expected = f.read().strip()
+        if kernel_aot._file_hash(path) != expected:
+            return None
+        spec = importlib.util.spec_from_file_location(f"{name}.{EXTENSION_NAME}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+    except (OSError, ImportError):
+        return None
+
+
+def unavailable_reason(cache: str, name: str) -> str | None:
+    """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
+    path = module_path(cache, name)
+    if path is None:
+        return "numba is not installed"
+    marker = os.path.join(os.path.dirname(path), _MARKER)
+    if os.path.exists(marker):
+        with open(marker, errors="replace") as f:
+            return f.read().strip() or "unknown"
+    return None
+
+
+def load_module(cache: str, name: str, c_source: Callable[[], str]):
+    """The native module of kernel module ``name`` (compiled from ``c_source()`` on first use), or None when
+    the path is off, was found unavailable before (a file ``unavailable-native`` says why) or fails now."""
+    if not enabled():
+        return None
+    path = module_path(cache, name)
+    if path is None:
+        return None
+    if path in _LOADED:
+        return _LOADED[path]
+    module = _import_module(path, name)
+    if module is None and unavailable_reason(cache, name) is None:
+        try:
+            _compile(path, c_source())
+        except Exception as error:  # noqa: BLE001 (untranslatable, no compiler, a compile error: numba serves)
+            try:
+                os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
+                kernel_aot._write_atomically(os.path.join(os.path.dirname(path), _MARKER),
+                                             f"{type(error).__name__}: {error}".encode())
+            except OSError:
+                pass  # nothing to remember it in: the next run tries again
+        else:
+            module = _import_module(path, name)
+    if module is not None:
+        _LOADED[path] = module
+    return module
+
+
+def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable, period: int, container
+                             ) -> tuple[Callable, Callable] | None:
+    """(forceUserFunction, jacobianUserFunction) of the flux form's connector as C builtins, from the text of
+    ``kernels`` (a :class:`mbs_models.kernel_functions.FluxFormKernels`), bound to the 1-D float64 ``arrays``
+    after the runtime floats (the rotor voltages [V], the trapezoidal flux state), the Jacobian array
+    ``matrix`` (size × size, filled at every Jacobian call and handed over in ``container``, an
+    ``exudyn.MatrixContainer``, or returned itself when ``container`` is None) and the watchdog
+    ``watch(mbs, t)``, called every ``period`` Jacobian calls (it raises to stop the solver). The same
+    arithmetic as :func:`mbs_models.kernel_functions.exudyn_flux_form_functions`' Python functions, to the bit.
+    None when this path is off or unavailable (:func:`load_module`)."""
+    from . import kernel_cache
+    size = kernels.layout["size"]
+    name = kernel_cache.module_name(kernels.source).replace("kernel", "native")
+
+    def c_source():
+        return flux_form_c_source(kernels.source, size, len(kernels.arguments), len(arrays))
+    module = load_module(kernel_cache.cache_directory(), name, c_source)
+    if module is None:
+        return None
+    fill = container.SetWithDenseMatrix if container is not None else None
+    return module.user_functions(tuple(float(a) for a in kernels.arguments), tuple(arrays), matrix, watch,
+                                 int(period), fill, container)

@@ -1,0 +1,173 @@
+"""The flux form's user functions as C builtins (mbs_models.kernel_native): the generated kernel text translated
+to C gives, called as Exudyn calls it (once at the start time, then force, Jacobian, force a step), the same
+forces, the same Jacobian and the same trapezoidal flux state as the generated text run by Python, to the bit;
+the watchdog stops both at the same call; bad input is refused; a text outside the generated subset is not
+translated (numba's functions then serve)."""
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from coupling.presets import get_preset
+from electrical.machine_kernel import MachineSource
+from mbs_models import kernel_native
+from mbs_models import kernels as K
+from mbs_models.flux_trapezoid import new_state
+from mbs_models.kernel_functions import StepHookStopped, exudyn_flux_form_functions
+from mbs_models.kinematics import resolve_mesh_law
+
+PAPER = get_preset("daneshi_far_2012")
+# faults that put tables, floor() and int() into the text, and the contact law its branches
+FAULTS = [
+    {"kind": "stiffness_pulse", "period": 34.0, "offset": 3.0, "width": 1.6,
+     "shape": {"kind": "box", "height": 2e8, "edge": 0.05}},
+    {"kind": "stiffness_pulse", "period": 17.0, "offset": 1.0, "width": 1.5,
+     "shape": {"kind": "table", "values": [0.0, 1e8, 3e8, 2e8, 0.0]}},
+    {"kind": "te_pulse", "period": 9.0, "offset": 0.5, "width": 1.0,
+     "shape": {"kind": "table", "values": [0.0, 1e-6, 4e-6, 0.0]}},
+]
+
+
+def _kernels(case):
+    gen, grid = PAPER.generator, PAPER.grid
+    law = resolve_mesh_law(PAPER.gearbox, gen.rotor_inertia, waveform="smoothed")
+    machine = MachineSource(gen, grid, theta_ref=0.4, omega_ref=160.0).description()
+    own_rotor = case == "own rotor"
+    if case == "machine alone":
+        desc = K.machine_description(machine)
+    elif case == "planar":
+        desc = law.description(fidelity="planar")
+        desc["ring_body"] = False
+    else:
+        desc = law.description((160.0, 53.6, -64.0, 0.0), False, "torsional")
+        if case == "faults":
+            for j, mesh in enumerate(desc["meshes"]):
+                mesh["contact_law"] = "contact_loss"
+            for j, fault in enumerate(FAULTS):
+                desc["meshes"][(3 * j + 1) % len(desc["meshes"])]["modifiers"].append(copy.deepcopy(fault))
+    desc["sun_torque"] = machine
+    return K.compile_flux_form(desc, "python", own_rotor=own_rotor, trapezoid=True)
+
+
+def _pair(kern, hook_native=None, hook_python=None):
+    """(native force, native Jacobian, its state) and the same from the Python functions, on equal arrays."""
+    out = []
+    for hook in (hook_native, hook_python):
+        vr, state = np.array([3.0, -1.0, -2.0]), new_state(0.3)
+        matrix = np.zeros((kern.layout["size"],) * 2)
+        if hook is hook_native:
+            f, j = kernel_native.flux_form_user_functions(kern, (vr, state), matrix, _watch(hook), 4, None)
+        else:
+            f, j = exudyn_flux_form_functions(kern, vr, [hook], None, every=8, state=state)
+        out.append((f, j, state))
+    return out
+
+
+def _watch(check):
+    def watch(mbs, t):
+        if check is not None and not check(mbs, t):
+            raise StepHookStopped(t)
+    return watch
+
+
+def _states(kern, seed):
+    rng = np.random.default_rng(seed)
+    size, f = kern.layout["size"], kern.layout["fluxes"]
+    psi = np.array([1.2, -0.5, -0.7, 0.9, -0.2, -0.6])
+    q0, v0 = rng.normal(0.0, 1e-5, size), rng.normal(0.0, 1e-3, size)
+    v0[f:] = psi
+    while True:
+        q = q0 + rng.normal(0.0, 1e-5, size)
+        v = v0 + rng.normal(0.0, 1e-3, size)
+        if kern.layout["stage_size"] == 0 or kern.layout["stage_size"] > 9:  # planar: every gear turned a little
+            q[:f] += 0.01 * rng.standard_normal(f)
+        yield q.tolist(), v.tolist()
+
+
+@pytest.mark.parametrize("case", ["faults", "own rotor", "planar", "machine alone"])
+def test_native_functions_equal_the_generated_text_to_the_bit(case):
+    kern = _kernels(case)
+    (fn, jn, sn), (fp, jp, sp) = _pair(kern)
+    assert type(fn).__name__ == "builtin_function_or_method"
+    states = _states(kern, 7)
+    h = 4e-5
+    for step in range(40):
+        t = 0.0123 + step * h
+        for call in range(1 if step == 0 else 2):
+            q, v = next(states)
+            a, b = fn(None, t, 0, q, v), fp(None, t, 0, q, v)
+            assert a == b, (step, call)
+            if call == 0:
+                ma, mb = jn(None, t, 0, q, v, 0.37, 1.9), jp(None, t, 0, q, v, 0.37, 1.9)
+                assert np.array_equal(ma, mb) and np.abs(ma).max() > 0.0, step
+    assert np.array_equal(sn, sp)
+    assert sn[2] == 1.0 and sn[1] == 0.0123 + 39 * h  # the state followed the steps
+    # the fluxes' rows are not a copy of anything trivial: they answer the rotor voltage read at every call
+    vr = np.array([3.0, -1.0, -2.0])
+    f2, _ = kernel_native.flux_form_user_functions(kern, (vr, new_state(0.3)), np.zeros_like(ma), _watch(None), 1,
+                                                   None)
+    q, v = next(states)
+    before = f2(None, 0.0, 0, q, v)
+    vr[1] += 1.0
+    after = f2(None, 0.0, 0, q, v)
+    k = kern.layout["fluxes"] + 4  # the rotor's b phase: dψ/dt = v_r - R i
+    assert after[k] - before[k] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_native_watchdog_stops_at_the_same_call_as_the_python_one():
+    kern = _kernels("own rotor")
+    calls = {"native": 0, "python": 0}
+
+    def check(name):
+        def f(mbs, t):
+            calls[name] += 1
+            return calls[name] < 3
+        return f
+    (fn, jn, _), (fp, jp, _) = _pair(kern, check("native"), check("python"))
+    stopped = {}
+    states = _states(kern, 3)
+    for name, jac in (("native", jn), ("python", jp)):
+        for k in range(100):
+            q, v = next(states)
+            try:
+                jac(None, 1e-3 * k, 0, q, v, 1.0, 1.0)
+            except StepHookStopped as stop:
+                stopped[name] = (k, stop.time)
+                break
+    assert stopped["native"] == stopped["python"] == (11, 0.011)  # every 4th call; the third check says stop
+
+
+def test_native_functions_refuse_bad_input():
+    kern = _kernels("machine alone")
+    (fn, jn, _), _ = _pair(kern)
+    with pytest.raises(ValueError, match="7 coordinates, expected 7|coordinates, expected 7"):
+        fn(None, 0.0, 0, [0.0] * 6, [0.0] * 7)
+    with pytest.raises(TypeError, match="takes 5 arguments"):
+        fn(None, 0.0, 0, [0.0] * 7)
+    with pytest.raises(TypeError, match="must be real number|float"):
+        jn(None, 0.0, 0, [0.0] * 7, ["x"] * 7, 1.0, 1.0)
+    with pytest.raises(TypeError, match="C-contiguous float64"):
+        kernel_native.flux_form_user_functions(kern, (np.zeros(3, dtype=np.float32), new_state(0.3)),
+                                               np.zeros((7, 7)), _watch(None), 1, None)
+    with pytest.raises(ValueError, match="7 x 7"):
+        kernel_native.flux_form_user_functions(kern, (np.zeros(3), new_state(0.3)), np.zeros((6, 6)),
+                                               _watch(None), 1, None)
+
+
+def test_a_text_outside_the_generated_subset_is_not_translated():
+    source = "from math import cos\n\ndef force(t, a):\n    x = a ** 2\n    return (x,)\n"
+    with pytest.raises(kernel_native.Unsupported, match="Pow"):
+        kernel_native.translate(source, {"force": 2})
+    with pytest.raises(kernel_native.Unsupported, match="read before"):
+        kernel_native.translate("def force(t, a):\n    return (b,)\n", {"force": 2})
+
+
+def test_compiled_kernels_take_the_native_functions_unless_turned_off(monkeypatch):
+    kern = dataclasses.replace(_kernels("machine alone"), backend="numba")  # the same text, as numba's
+    vr, state = np.zeros(3), new_state(0.3)
+    f, _ = exudyn_flux_form_functions(kern, vr, [None], None, state=state)
+    assert type(f).__name__ == "builtin_function_or_method"
+    monkeypatch.setenv("GEARSIG_KERNEL_NATIVE", "0")
+    f, _ = exudyn_flux_form_functions(kern, vr, [None], None, state=state)
+    assert type(f).__name__ == "function"
