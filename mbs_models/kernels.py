@@ -114,9 +114,10 @@ def torsional_force_source(desc: dict, name: str = "force") -> str:
     return _assemble(tables, [(name, args, w.lines)])
 
 
-def _emit_torsional_forces(w: _Writer, desc: dict) -> list[str]:
+def _emit_torsional_forces(w: _Writer, desc: dict, per_mesh: list | None = None) -> list[str]:
     """Write the torsional stage's generalized mesh forces Q_j = −Σ F ∂δ/∂q_j [N·m] from q0.., v0.. and the
-    reference speeds Os, Oc, Op, Or; returns the m names (coordinate order)."""
+    reference speeds Os, Oc, Op, Or; returns the m names (coordinate order). ``per_mesh`` (a list) receives,
+    planet by planet, the names of (δ_sp − e, δ_rp − e, their rates, k_sp, k_rp, F_sp, F_rp)."""
     n = int(desc["planets"])
     m = _torsional_size(desc)
     ring = bool(desc.get("ring_turns"))
@@ -165,6 +166,10 @@ def _emit_torsional_forces(w: _Writer, desc: dict) -> list[str]:
         _emit_planet_te(w, meshes, i, n, te_list)
         _emit_force_law(w, meshes[i], "fsp", ks[i], "dsp", "vsp")
         _emit_force_law(w, meshes[n + i], "frp", ks[n + i], "drp", "vrp")
+        if per_mesh is not None:  # kept before the next planet's lines reuse the names
+            for value in ("dsp", "drp", "vsp", "vrp", "fsp", "frp"):
+                w(f"h{value}{i} = {value}")
+            per_mesh += [f"hdsp{i}", f"hdrp{i}", f"hvsp{i}", f"hvrp{i}", ks[i], ks[n + i], f"hfsp{i}", f"hfrp{i}"]
         # Q_j = −F ∂δ/∂θ_j, as mbs_models.stage._grouped_force_function
         w("t_sun += fsp")
         w(f"t_car -= fsp * {_lit(rbs + rbp)} + frp * {_lit(rbr - rbp)}")
@@ -175,6 +180,24 @@ def _emit_torsional_forces(w: _Writer, desc: dict) -> list[str]:
     if ring:
         w(f"Q{ir} = t_ring * {_lit(rbr)}")
     return [f"Q{j}" for j in range(m)]
+
+
+def torsional_history_source(desc: dict, name: str = "history") -> tuple[str, dict[str, int]]:
+    """Source of ``history(t, q.., v.., Os, Oc, Op, Or)`` → every mesh's state at one instant, quantity by
+    quantity (δ_sp − e, δ_rp − e [m], their rates [m/s], k_sp, k_rp [N/m], F_sp, F_rp [N]), each of planets
+    0 .. N−1: the lines of
+    :func:`_emit_torsional_forces` that the run's kernel executes, kept per mesh, for the post-processing's
+    mesh histories (:mod:`mbs_models.kernel_history`). Returns (source, arity)."""
+    check_description(desc)
+    m = _torsional_size(desc)
+    tables: list[str] = []
+    w = _Writer(tables)
+    per_mesh: list[str] = []
+    _emit_torsional_forces(w, desc, per_mesh)
+    n = int(desc["planets"])
+    w("return (" + ", ".join(per_mesh[8 * i + k] for k in range(8) for i in range(n)) + ",)")
+    args = ["t"] + [f"q{j}" for j in range(m)] + [f"v{j}" for j in range(m)] + list(runtime_arguments(desc))
+    return _assemble(tables, [(name, args, w.lines)]), {name: len(args)}
 
 
 def _gradients_torsional(desc: dict) -> list[dict[int, float]]:

@@ -95,6 +95,7 @@ class PlanetaryStageItems:
         t = angles[0][:, 0]
         q = np.column_stack([a[:, col] for a in angles])
         w = np.column_stack([v[:, col] for v in speeds])
+        self.extra["_deviations"] = (q, w)  # as recorded (the compiled mesh histories read these)
         if self.reference_speeds:
             ref = np.asarray(self.reference_speeds)[None, :]
             q, w = q + ref * t[:, None], w + ref
@@ -117,6 +118,13 @@ class PlanetaryStageItems:
             w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_speeds])
             return planar_mesh_deflections_and_forces(self.law, q, w, mbs.GetSensorStoredData(self.sensor_angles[0])[:, 0])
         t, q, w = self.coordinates(mbs)
+        kern = self.extra.get("kernels")
+        if kern is not None and kern.backend == "numba":  # compiled kernels ran: the compiled history too
+            from .kernel_history import compiled_mesh_history
+            history = compiled_mesh_history(self.law, self.reference_speeds, self.node_ring is not None, t,
+                                            *self.extra["_deviations"])
+            if history is not None:
+                return history
         return mesh_deflections_and_forces(self.law, q, w, t)
 
     def kinetic_energy(self, speeds: np.ndarray) -> np.ndarray:

@@ -171,3 +171,48 @@ def test_compiled_kernels_take_the_native_functions_unless_turned_off(monkeypatc
     monkeypatch.setenv("GEARSIG_KERNEL_NATIVE", "0")
     f, _ = exudyn_flux_form_functions(kern, vr, [None], None, state=state)
     assert type(f).__name__ == "function"
+
+
+
+HISTORY_FAULTS = {(0, "sp"): [FAULTS[0], {"kind": "te_offset", "value": 3e-6}],
+                  (1, "rp"): [FAULTS[1], {"kind": "te_sine", "amplitude": 2e-6, "period": 34.0, "phase": 0.7}],
+                  (2, "sp"): [FAULTS[2]]}
+
+
+@pytest.mark.parametrize("ring_turns", [False, True])
+def test_compiled_mesh_histories_equal_the_numpy_ones(ring_turns):
+    """The history kernel (the run's generated law per mesh, compiled, over every sample, from the coordinates
+    relative to the reference motion) against mesh_deflections_and_forces on the absolute angles: faults with
+    stiffness and TE pulses, a TE offset and sine, contact loss, geometric phasing, eq. (17)'s TE."""
+    from mbs_models.kernel_history import compiled_mesh_history
+    from mbs_models.kinematics import mesh_deflections_and_forces
+    law = resolve_mesh_law(PAPER.gearbox, PAPER.generator.rotor_inertia, phasing="geometric",
+                           contact_law="contact_loss", modifiers=HISTORY_FAULTS)
+    assert law.te_amplitudes[0] > 0.0
+    n = law.number_of_planets
+    m = 2 + n + (1 if ring_turns else 0)
+    # reference speeds of a rigid rolling motion (zero deflection), the ring turning at 1.5 rad/s if it may
+    c, r = 53.6, (1.5 if ring_turns else 0.0)
+    p = c - law.rb_ring * (c - r) / law.rb_planet
+    ref = [c - law.rb_planet * (p - c) / law.rb_sun, c] + [p] * n + ([r] if ring_turns else [])
+    rng = np.random.default_rng(11)
+    t = np.linspace(0.0, 0.8, 20001)
+    # the stage turning with its reference motion, meshes pressed by about 1e-5 m and vibrating
+    static = np.array([-3e-4, 1e-4] + [2e-4] * n + ([5e-5] if ring_turns else []))
+    rates = rng.uniform(200, 4000, m)
+    q = static + 1e-4 * np.sin(np.outer(t, rates) + rng.uniform(0, 6, m))
+    w = 1e-4 * rates * np.cos(np.outer(t, rates))
+    compiled = compiled_mesh_history(law, ref, ring_turns, t, q, w)
+    assert compiled is not None
+    plain = mesh_deflections_and_forces(law, q + np.array(ref) * t[:, None], w + np.array(ref), t)
+    for name in ("deflection_sp", "deflection_rp", "deflection_rate_sp", "deflection_rate_rp", "stiffness_sp",
+                 "stiffness_rp", "force_sp", "force_rp"):
+        a, b = getattr(compiled, name), getattr(plain, name)
+        assert a.shape == b.shape == (t.size, n)
+        # the rounding of absolute angles of up to 130 rad: about 1e-14 rad, 1e-15 m on a 1e-5 m deflection
+        assert np.abs(a - b).max() <= 1e-8 * np.abs(b).max(), name
+    # the contact law acted: teeth apart part of the time, pressed the rest
+    for force in (plain.force_sp, plain.force_rp):
+        assert 0.001 < (force == 0.0).mean() < 0.9
+    # the compiled path answers None where it cannot serve: planets on different reference speeds
+    assert compiled_mesh_history(law, ref[:2] + [p, p + 1.0] + ref[4:], ring_turns, t, q, w) is None
