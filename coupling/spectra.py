@@ -114,6 +114,16 @@ class Line:
         return asdict(self)
 
 
+def median(values) -> float:
+    """The median of a 1-D float array, as ``np.median`` (NaN if any is NaN) but without its first call's import
+    of numpy.ma (0.04 s of a run's post-processing)."""
+    x = np.sort(np.asarray(values, dtype=float).ravel())
+    if x.size == 0 or np.isnan(x[-1]):
+        return float("nan")
+    mid = x.size // 2
+    return float(x[mid]) if x.size % 2 else float((x[mid - 1] + x[mid]) / 2.0)
+
+
 def find_line(spectrum: Spectrum, predicted_hz: float, search_hz: float = 0.3,
               floor_band_hz: float = 5.0, exclude_hz: float = 1.0) -> tuple[float, float, float]:
     """The largest bin within ``predicted ± search_hz`` (at least ± one bin): (found frequency [Hz], level [dB], height above the
@@ -131,7 +141,7 @@ def find_line(spectrum: Spectrum, predicted_hz: float, search_hz: float = 0.3,
     exclude_hz = max(exclude_hz, 2.0 * spectrum.resolution)
     floor_band_hz = max(floor_band_hz, exclude_hz + 10.0 * spectrum.resolution)
     band = (np.abs(f - predicted_hz) <= floor_band_hz) & (np.abs(f - predicted_hz) > exclude_hz)
-    floor = float(np.median(levels[band])) if band.any() else float("nan")
+    floor = median(levels[band]) if band.any() else float("nan")
     return float(f[k]), float(levels[k]), float(levels[k] - floor)
 
 
