@@ -86,7 +86,7 @@ def child(spec: dict) -> dict:
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain, run_summary
     fixed["import_s"] = time.perf_counter() - start  # the package, Exudyn and numpy (numba is not imported yet)
-    fixed.update(numba_import_s=0.0, kernel_load_s=0.0, post_process_s=0.0)
+    fixed.update(numba_import_s=0.0, kernel_load_s=0.0, post_process_s=0.0, mesh_history_s=0.0)
     _time_fixed_parts(run_module, fixed)
     params = _chain_variant(spec["stages"]) if spec.get("stages") else _gearbox_variant(spec.get("planets", 3))
     if spec.get("faults"):
@@ -127,6 +127,15 @@ def _time_fixed_parts(run_module, fixed: dict) -> None:
     import mbs_models.kernels as kernels
     kernels.load_source = timed_load
     import coupling.generator as generator
+    import mbs_models.stage_items as stage_items
+    history = stage_items.PlanetaryStageItems.mesh_history
+
+    def timed_history(self, mbs):  # part of the post-processing: the stages' mesh histories
+        start = time.perf_counter()
+        out = history(self, mbs)
+        fixed["mesh_history_s"] += time.perf_counter() - start
+        return out
+    stage_items.PlanetaryStageItems.mesh_history = timed_history
     name = "post_process" if hasattr(run_module, "post_process") else "_post_process"  # the one post-processor
     post = getattr(run_module, name, None)
     if post is not None:
@@ -233,7 +242,10 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     (Removing the user functions instead is no floor: Exudyn then differentiates the connector numerically.)
     The bodies alone (the compiled kernels called on the recorded inputs, times their calls per step) split the
     last part into the kernels and the Python glue around them (argument unpacking, the counter, the
-    container's fill)."""
+    container's fill). Where the user functions are C builtins (mbs_models.kernel_native) there is no glue:
+    the last part is then what their bodies cost beyond the stand-ins' (a Python frame and the container's
+    fill, about 1 µs a Jacobian call, which the crossings hold), and the bodies alone are the builtins called
+    on the recorded inputs (Exudyn's lists read, the tuple built and the container filled included)."""
     import statistics
     runs = {"full": [], "stand-in": [], "stand-in x2": []}
     last = None
@@ -249,13 +261,20 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     import numpy as np
     matrix = np.zeros((kern.layout["size"],) * 2)
     body = {}
+    # the user functions as C builtins (mbs_models.kernel_native): their whole bodies, Exudyn's lists read and
+    # the tuple built included; else the compiled kernels alone, without the Python glue around them
+    native = all(type(f).__name__ == "builtin_function_or_method" for f in last["functions"].values())
     for name, args_list in last["recorded"].items():
         if not args_list:
             continue
         best = math.inf
+        function = last["functions"][name]
         for _ in range(3):
             start = time.perf_counter()
-            if name == "force":
+            if native:
+                for args in args_list:
+                    function(*args)
+            elif name == "force":
                 for (_m, t, _i, q, q_t) in args_list:
                     kern.force(t, *q, *q_t, *kern.arguments, *voltage)
             else:
@@ -267,6 +286,7 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": med["stand-in"] - crossings,
             "crossings_us_per_step": crossings, "python_us_per_step": med["full"] - med["stand-in"],
             "kernel_bodies_us_per_step": body, "calls_per_step": last["calls_per_step"],
+            "bodies": "native user functions" if native else "compiled kernels",
             "newton_per_step": {k: statistics.median(r["newton_per_step"] for r in v) for k, v in runs.items()},
             "runs_us_per_step": med,
             "kernels": kern.backend}
@@ -390,9 +410,12 @@ def print_split(r: dict) -> None:
         return
     if split.get("form") == "kernel":
         bodies = split["kernel_bodies_us_per_step"]
+        native = split.get("bodies") == "native user functions"
         print(f"    per step {split['us_per_step']:5.1f} µs (short runs, medians) = Exudyn's C++ {split['cpp_us_per_step']:5.1f} "
-              f"+ crossings into Python {split['crossings_us_per_step']:4.1f} + Python bodies and glue "
-              f"{split['python_us_per_step']:4.1f} (of it the compiled kernels: "
+              f"+ crossings into Python {split['crossings_us_per_step']:4.1f} + "
+              + ("user functions' bodies (C builtins) beyond the stand-ins' " if native else "Python bodies and glue ")
+              + f"{split['python_us_per_step']:4.1f} (" + ("the functions alone, called on recorded inputs: " if native
+                                                          else "of it the compiled kernels: ")
               + ", ".join(f"{k} {v:.1f} ({split['calls_per_step'][k]:.2f} calls)" for k, v in bodies.items())
               + f") [kernels: {split['kernels']}; Newton/step full {split['newton_per_step']['full']:.2f}, "
               f"stand-ins {split['newton_per_step']['stand-in']:.2f}]")
@@ -418,7 +441,7 @@ def print_fixed(r: dict) -> None:
     total = r["process_wall_s"] - r["solve_wall_s"]
     print(f"    fixed {total:.2f} s = interpreter and script {start:.2f} + imports {f['import_s']:.2f} + numba import "
           f"{f['numba_import_s']:.2f} + kernel load {f['kernel_load_s']:.2f} + build, checks and the rest {build:.2f} "
-          f"+ post-processing {f['post_process_s']:.2f}")
+          f"+ post-processing {f['post_process_s']:.2f} (of it the mesh histories {f.get('mesh_history_s', 0.0):.2f})")
     r["fixed"].update(total_s=total, interpreter_s=start, build_s=build)
 
 
