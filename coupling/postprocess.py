@@ -170,9 +170,8 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         rotor_speed = _stored(mbs, items.rotor_sensors[1])[:, 1] + items.rotor_reference_speed
     if not np.all(np.isfinite(rotor_angle)):
         raise RunDiverged(float(t_all[-1]), "the generator rotor", "non-finite state")
-    theta_el = gen.pole_pairs * rotor_angle
-    i_all = machine_currents(gen, psi, theta_el)
-    fast = {"T_em": electromagnetic_torque_from_flux(gen, psi, theta_el),
+    t_em, i_all = _machine_series(gen, psi, rotor_angle, _compiled_kernels_ran(gearbox.stages))
+    fast = {"T_em": t_em,
             **{name: i_all[:, k] for k, name in enumerate(("i_sa", "i_sb", "i_sc", "i_ra", "i_rb", "i_rc"))}, **fast}
     rotor_circuit = getattr(items, "rotor_circuit", None)
     fed = rotor_circuit is not None and rotor_circuit.kind != "shorted"   # a shorted rotor's result stays today's
@@ -184,7 +183,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
     series = {name: _decimate(values, d)[first // d:][:n_rec] if d > 1 else values[keep][:n_rec]
               for name, values in fast.items()}
     time = t_all[keep][:n_rec]
-    series["v_sa"] = phase_voltages(grid, time)[:, 0]
+    series["v_sa"] = phase_voltages(grid, time, phases=1)[:, 0]
     for name, values in slow.items():
         series[name] = values[keep][:n_rec]
     if not alone:
@@ -263,6 +262,25 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         metadata.update(_drive_record(mbs, items, t_all[rec], speed_all[rec], time,
                                       angle_all[keep][:n_rec], speed_all[keep][:n_rec], series, metadata))
     return RunResult(time=time, series=series, lines=lines, metadata=metadata)
+
+
+def _compiled_kernels_ran(stages) -> bool:
+    """True when a stage ran on compiled kernels (then the post-processing's series are compiled too)."""
+    return any(getattr(st.extra.get("kernels"), "backend", None) == "numba" for st in stages
+               if isinstance(getattr(st, "extra", None), dict))
+
+
+def _machine_series(gen, psi, rotor_angle, compiled: bool):
+    """(T_em [N·m], the six phase currents [A], samples × 6) from the fluxes and the rotor's mechanical angle:
+    eq. (9) and i = L(θ)⁻¹ψ at θ = P·angle; compiled (electrical.machine_kernel.compiled_machine_series, the
+    run kernel's own lines) when the run's kernels were, else numpy (the same to rounding)."""
+    if compiled:
+        from electrical.machine_kernel import compiled_machine_series
+        out = compiled_machine_series(gen, psi, rotor_angle)
+        if out is not None:
+            return out
+    theta_el = gen.pole_pairs * rotor_angle
+    return electromagnetic_torque_from_flux(gen, psi, theta_el), machine_currents(gen, psi, theta_el)
 
 
 def _series_name(name: str, prefix: str) -> str:

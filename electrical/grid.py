@@ -28,13 +28,14 @@ from .parameters import GridParameters
 TWO_PI_3 = 2.0 * math.pi / 3.0
 
 
-def phase_voltages(grid: GridParameters, t) -> np.ndarray:
-    """Stator phase voltages [V] at times ``t`` [s]: array of shape t.shape + (3,) for a, b, c."""
+def phase_voltages(grid: GridParameters, t, phases: int = 3) -> np.ndarray:
+    """Stator phase voltages [V] at times ``t`` [s]: array of shape t.shape + (3,) for a, b, c (the first
+    ``phases`` of them: 1 gives v_a alone, at a third of the cost)."""
     t = np.asarray(t, dtype=float)
     vpk, w = grid.phase_peak_voltage, grid.angular_frequency
-    k = np.arange(3)
+    k = np.arange(phases)
     arg = w * t[..., None] - k * TWO_PI_3
-    v = vpk * np.asarray(grid.phase_amplitudes) * np.cos(arg + np.asarray(grid.phase_shifts))
+    v = vpk * np.asarray(grid.phase_amplitudes[:phases]) * np.cos(arg + np.asarray(grid.phase_shifts[:phases]))
     for h in grid.harmonics:
         v = v + vpk * h.amplitude * np.cos(h.order * arg + h.phase)
     return v

@@ -19,7 +19,7 @@ emitted values against :class:`electrical.machine.MachineKernel` and the derivat
 """
 from __future__ import annotations
 
-from mbs_models.codegen import Writer, literal
+from mbs_models.codegen import Writer, assemble, literal
 
 from .grid import TWO_PI_3
 from .machine import CLARKE_ROWS, cyclic_inverse, inverse_inductance_parts
@@ -116,7 +116,20 @@ class MachineSource(TorqueSource):
     def emit_flux_rates(self, w: Writer, fluxes=FLUX_NAMES, rotor_voltage: str = "vr") -> list[str]:
         """dψ/dt = v − R i [V] of the six fluxes (after :meth:`emit_torque`: uses its angle and αβ rows), with
         the grid's stator voltage and the rotor voltages ``rotor_voltage[0..2]``; returns the six names."""
-        ka, kb = CLARKE_ROWS
+        self._emit_current_parts(w, fluxes)
+        vsa, vsb, vsc = emit_stator_voltage(w, self.grid)
+        names = []
+        for stem, r, v in (("s", self.rs, (vsa, vsb, vsc)),
+                           ("r", self.rr, tuple(f"{rotor_voltage}[{k}]" for k in range(3)))):
+            for k, (current, volt) in enumerate(zip(self._emit_phase_currents(w, stem), v)):
+                name = f"dps{stem}{k}"
+                w(f"{name} = {volt} - {literal(r)} * ({current})")
+                names.append(name)
+        return names
+
+    def _emit_current_parts(self, w: Writer, fluxes=FLUX_NAMES) -> None:
+        """i = L(θ)⁻¹ψ in αβ0 parts (after :meth:`emit_torque`): the stator's (isal, isbe), the rotor's in its
+        own frame (iral, irbe) and the zero sequences' currents (zs, zr) [A]."""
         psa, psb, psc, pra, prb, prc = fluxes
         cs, cr, cm = (literal(x) for x in (self.cs, self.cr, self.cm))
         w(f"isal = {cs} * sa - {cm} * pa")
@@ -127,20 +140,31 @@ class MachineSource(TorqueSource):
         w("irbe = ce * ipb - se * ipa")
         w(f"zs = ({psa} + {psb} + {psc}) * {literal(self.zs)}")
         w(f"zr = ({pra} + {prb} + {prc}) * {literal(self.zr)}")
-        vsa, vsb, vsc = emit_stator_voltage(w, self.grid)
-        names = []
-        for side, (al, be, z, r, v) in enumerate((("isal", "isbe", "zs", self.rs, (vsa, vsb, vsc)),
-                                                  ("iral", "irbe", "zr", self.rr,
-                                                   tuple(f"{rotor_voltage}[{k}]" for k in range(3))))):
-            stem = "s" if side == 0 else "r"
-            w(f"ica{stem} = {literal(ka)} * {al}")
-            w(f"icb{stem} = {literal(kb)} * {be}")
-            currents = (f"ica{stem} + {z}", f"-0.5 * ica{stem} + icb{stem} + {z}", f"-0.5 * ica{stem} - icb{stem} + {z}")
-            for k, (current, volt) in enumerate(zip(currents, v)):
-                name = f"dps{stem}{k}"
-                w(f"{name} = {volt} - {literal(r)} * ({current})")
-                names.append(name)
-        return names
+
+    @staticmethod
+    def _emit_phase_currents(w: Writer, stem: str) -> tuple[str, str, str]:
+        """The inverse Clarke rows of one side ('s' or 'r', after :meth:`_emit_current_parts`): the three phase
+        currents [A] as expressions."""
+        ka, kb = CLARKE_ROWS
+        al, be, z = ("isal", "isbe", "zs") if stem == "s" else ("iral", "irbe", "zr")
+        w(f"ica{stem} = {literal(ka)} * {al}")
+        w(f"icb{stem} = {literal(kb)} * {be}")
+        return (f"ica{stem} + {z}", f"-0.5 * ica{stem} + icb{stem} + {z}", f"-0.5 * ica{stem} - icb{stem} + {z}")
+
+    def history_source(self) -> str:
+        """Source of ``history(t, q, psa, psb, psc, pra, prb, prc, th0, pom)`` → (T_em [N·m], i_sa, i_sb, i_sc,
+        i_ra, i_rb, i_rc [A]) at one instant, θ = th0 + P q + pom t: the same lines as the run's kernel
+        (:meth:`emit_torque`, the currents of :meth:`emit_flux_rates`), for the post-processing's series over
+        every sample (:func:`compiled_machine_series`)."""
+        w = Writer()
+        torque = self.emit_torque(w, "q")
+        self._emit_current_parts(w)
+        currents = [f"ph{stem}{k}" for stem in "sr" for k in range(3)]
+        for stem in "sr":
+            for k, expression in enumerate(self._emit_phase_currents(w, stem)):
+                w(f"ph{stem}{k} = {expression}")
+        w("return (" + ", ".join([torque] + currents) + ",)")
+        return assemble([], [("history", ["t", "q", *FLUX_NAMES, "th0", "pom"], w.lines)])
 
     def emit_jacobian_parts(self, w: Writer) -> tuple[str, list[str], list[str], dict[tuple[int, int], str]]:
         """After :meth:`emit_torque` (angle and αβ rows): (∂T/∂θ, [∂T/∂ψ_k], [∂(R i)_k/∂θ], {(k, j): A_kj}) with
@@ -184,3 +208,24 @@ class MachineSource(TorqueSource):
                 if terms:
                     a_entries[(k, j)] = "(" + " + ".join(terms) + ")"
         return "dt_dth", dt_dpsi, d_ri, a_entries
+
+
+def compiled_machine_series(generator: GeneratorParameters, psi, rotor_angle):
+    """(T_em [N·m], i [A] of shape (samples, 6)) over every sample from the fluxes ``psi`` [Wb] (samples × 6,
+    any strides, e.g. the flux sensor's columns) and the rotor's mechanical angle [rad] (θ = P · angle), by
+    :meth:`MachineSource.history_source` compiled to C (:mod:`mbs_models.kernel_native`): equal to
+    :func:`electrical.machine.electromagnetic_torque_from_flux` and :func:`electrical.machine.currents` to
+    rounding. None when that path is off or unavailable (the caller takes those functions)."""
+    import numpy as np
+
+    from mbs_models import kernel_native
+    psi = np.asarray(psi, dtype=float)
+    angle = np.asarray(rotor_angle, dtype=float)
+    if psi.ndim != 2 or psi.shape[1] != 6 or angle.shape != (psi.shape[0],):
+        return None
+    rows = kernel_native.history_rows(MachineSource(generator).history_source(), (1, 6), 2, 1)
+    if rows is None:
+        return None
+    out = np.empty((7, psi.shape[0], 1))
+    rows(np.zeros(psi.shape[0]), angle[:, None], psi, (0.0, 0.0), out)
+    return out[0, :, 0], out[1:, :, 0].T

@@ -26,9 +26,9 @@ def compiled_mesh_history(law: StageMeshLaw, reference_speeds, ring_turns: bool,
     from . import kernel_native, kernels
     n = law.number_of_planets
     m = 2 + n + (1 if ring_turns else 0)
-    q = np.ascontiguousarray(deviations, dtype=float)
-    w = np.ascontiguousarray(deviation_rates, dtype=float)
-    t = np.ascontiguousarray(time, dtype=float)
+    q = np.asarray(deviations, dtype=float)  # any strides (the kernel reads views)
+    w = np.asarray(deviation_rates, dtype=float)
+    t = np.asarray(time, dtype=float)
     if q.ndim != 2 or q.shape[1] != m or w.shape != q.shape or t.shape != (q.shape[0],):
         return None
     ref = [float(x) for x in reference_speeds] if len(reference_speeds) else [0.0] * m
@@ -39,7 +39,7 @@ def compiled_mesh_history(law: StageMeshLaw, reference_speeds, ring_turns: bool,
         return None
     source, _ = kernels.torsional_history_source(desc)
     runtime = tuple(kernels.runtime_arguments(desc).values())
-    rows = kernel_native.history_rows(source, m, len(runtime), n)
+    rows = kernel_native.history_rows(source, (m, m), len(runtime), n)
     if rows is None:
         return None
     # δ_sp − e, δ_rp − e, their rates, k_sp, k_rp, F_sp, F_rp: each samples × N

@@ -475,21 +475,24 @@ def flux_form_c_source(source: str, size: int, runtime: int, arrays: int) -> str
 
 
 _ROWS_WRAPPER = r"""
-static int buffer_of(PyObject *o, Py_buffer *v, Py_ssize_t rows, Py_ssize_t columns, int writable, const char *what)
+/* a read-only float64 view of o with the given shape (strides as they are: views of recorded arrays serve) */
+static int view_of(PyObject *o, Py_buffer *v, int ndim, Py_ssize_t rows, Py_ssize_t columns, const char *what)
 {
-    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
-    if (PyObject_GetBuffer(o, v, flags) < 0) return -1;
-    if (v->itemsize != 8 || !v->format || strcmp(v->format, "d") != 0 || v->len != rows * columns * 8) {
-        PyErr_Format(PyExc_ValueError, "gearsig native history: %s must be a C-contiguous float64 array of "
-                     "%zd x %zd", what, rows, columns);
+    if (PyObject_GetBuffer(o, v, PyBUF_RECORDS_RO) < 0) return -1;
+    if (v->itemsize != 8 || !v->format || strcmp(v->format, "d") != 0 || v->ndim != ndim
+        || (rows >= 0 && v->shape[0] != rows) || (ndim == 2 && v->shape[1] != columns)) {
+        PyErr_Format(PyExc_ValueError, "gearsig native history: %s must be a float64 array of %d dimension(s), "
+                     "%zd rows and %zd columns", what, ndim, rows, columns);
         PyBuffer_Release(v);
         return -1;
     }
     return 0;
 }
 
+#define AT(b, i, j) (*(const double *)((const char *)(b).buf + (i) * (b).strides[0] + (j) * (b).strides[1]))
+
 /* rows(t, q, v, runtime, out): history(t[i], q[i], v[i], runtime) for every sample i, its value j into
-   out[j / GROUP][i][j % GROUP] (out: NOUT / GROUP arrays of samples x GROUP, one block) */
+   out[j / GROUP][i][j % GROUP] (out: C-contiguous, NOUT / GROUP blocks of samples x GROUP) */
 static PyObject *rows(PyObject *module, PyObject *args)
 {
     PyObject *t, *q, *v, *runtime, *out;
@@ -499,32 +502,32 @@ static PyObject *rows(PyObject *module, PyObject *args)
                      PyTuple_GET_SIZE(runtime), NRUNTIME);
         return NULL;
     }
-    double x[1 + 2 * SIZE + NRUNTIME + 1];
+    double x[1 + QSIZE + VSIZE + NRUNTIME + 1];
     for (Py_ssize_t k = 0; k < NRUNTIME; k++) {
-        x[1 + 2 * SIZE + k] = PyFloat_AsDouble(PyTuple_GET_ITEM(runtime, k));
+        x[1 + QSIZE + VSIZE + k] = PyFloat_AsDouble(PyTuple_GET_ITEM(runtime, k));
         if (PyErr_Occurred()) return NULL;
     }
     Py_buffer bt, bq, bv, bo;
-    if (PyObject_GetBuffer(t, &bt, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
-    Py_ssize_t n = bt.len / 8;
-    if (bt.itemsize != 8 || strcmp(bt.format ? bt.format : "", "d") != 0) {
-        PyErr_SetString(PyExc_ValueError, "gearsig native history: t must be a C-contiguous float64 array");
-        PyBuffer_Release(&bt);
-        return NULL;
-    }
-    if (buffer_of(q, &bq, n, SIZE, 0, "q") < 0) { PyBuffer_Release(&bt); return NULL; }
-    if (buffer_of(v, &bv, n, SIZE, 0, "v") < 0) { PyBuffer_Release(&bt); PyBuffer_Release(&bq); return NULL; }
-    if (buffer_of(out, &bo, n, NOUT, 1, "out (NOUT / GROUP x samples x GROUP)") < 0) {
+    if (view_of(t, &bt, 1, -1, 1, "t") < 0) return NULL;
+    Py_ssize_t n = bt.shape[0];
+    if (view_of(q, &bq, 2, n, QSIZE, "q") < 0) { PyBuffer_Release(&bt); return NULL; }
+    if (view_of(v, &bv, 2, n, VSIZE, "v") < 0) { PyBuffer_Release(&bt); PyBuffer_Release(&bq); return NULL; }
+    if (PyObject_GetBuffer(out, &bo, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE | PyBUF_FORMAT) < 0) {
         PyBuffer_Release(&bt); PyBuffer_Release(&bq); PyBuffer_Release(&bv);
         return NULL;
     }
-    const double *tt = (const double *)bt.buf, *qq = (const double *)bq.buf, *vv = (const double *)bv.buf;
+    if (bo.itemsize != 8 || strcmp(bo.format ? bo.format : "", "d") != 0 || bo.len != n * NOUT * 8) {
+        PyErr_Format(PyExc_ValueError, "gearsig native history: out must be a C-contiguous float64 array of "
+                     "%d x %zd x %d", NOUT / GROUP, n, GROUP);
+        PyBuffer_Release(&bo); PyBuffer_Release(&bt); PyBuffer_Release(&bq); PyBuffer_Release(&bv);
+        return NULL;
+    }
     double *oo = (double *)bo.buf, value[NOUT];
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < n; i++) {
-        x[0] = tt[i];
-        memcpy(x + 1, qq + i * SIZE, SIZE * sizeof(double));
-        memcpy(x + 1 + SIZE, vv + i * SIZE, SIZE * sizeof(double));
+        x[0] = *(const double *)((const char *)bt.buf + i * bt.strides[0]);
+        for (Py_ssize_t j = 0; j < QSIZE; j++) x[1 + j] = AT(bq, i, j);
+        for (Py_ssize_t j = 0; j < VSIZE; j++) x[1 + QSIZE + j] = AT(bv, i, j);
         k_history(x, NULL, NULL, NULL, value);
         for (Py_ssize_t j = 0; j < NOUT; j++) oo[(j / GROUP) * n * GROUP + i * GROUP + j % GROUP] = value[j];
     }
@@ -544,28 +547,31 @@ PyMODINIT_FUNC PyInit_gearsig_native(void) { return PyModule_Create(&MODULE); }
 """
 
 
-def history_c_source(source: str, size: int, runtime: int, group: int) -> str:
-    """The whole C module of a history kernel text (:func:`mbs_models.kernels.torsional_history_source`:
-    ``history(t, q.., v.., *runtime)`` → a tuple of ``group``-long runs, one a quantity) over ``size``
-    coordinates: ``rows(t, q, v, runtime, out)`` evaluates it at every sample, each quantity into its own
-    samples × ``group`` block of ``out`` (quantities × samples × group)."""
-    kernels, returns = translate(source, {"history": 1 + 2 * size + runtime})
+def history_c_source(source: str, sizes: tuple[int, int], runtime: int, group: int) -> str:
+    """The whole C module of a history kernel text (``history(t, q.., v.., *runtime)`` → a tuple of
+    ``group``-long runs, one a quantity; :func:`mbs_models.kernels.torsional_history_source`,
+    :func:`electrical.machine_kernel.machine_history_source`) with ``sizes`` = (number of q, number of v):
+    ``rows(t, q, v, runtime, out)`` evaluates it at every sample (t: samples, q and v: samples × their number,
+    any strides), each quantity into its own samples × ``group`` block of ``out`` (quantities × samples ×
+    group)."""
+    nq, nv = sizes
+    kernels, returns = translate(source, {"history": 1 + nq + nv + runtime})
     if not returns["history"] or returns["history"] % group:
         raise Unsupported(f"history returns {returns['history']} values, not runs of {group}")
     head = ("/* Generated by gearsig from a kernel text (mbs_models.kernel_native); do not edit. */\n"
             "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n#include <math.h>\n#include <string.h>\n"
-            f"#define SIZE {size}\n#define NRUNTIME {runtime}\n#define NOUT {returns['history']}\n"
+            f"#define QSIZE {nq}\n#define VSIZE {nv}\n#define NRUNTIME {runtime}\n#define NOUT {returns['history']}\n"
             f"#define GROUP {group}\n\n")
     return head + kernels + _ROWS_WRAPPER
 
 
-def history_rows(source: str, size: int, runtime: int, group: int) -> Callable | None:
+def history_rows(source: str, sizes: tuple[int, int], runtime: int, group: int) -> Callable | None:
     """``rows(t, q, v, runtime, out)`` of the history kernel text ``source`` (:func:`history_c_source`),
     compiled once into the kernel cache; None when this path is off or unavailable."""
     from . import kernel_cache
-    name = kernel_cache.module_name(source).replace("kernel", "native")
+    name = _module_name(source, _ROWS_WRAPPER, (sizes, runtime, group))
     module = load_module(kernel_cache.cache_directory(), name,
-                         lambda: history_c_source(source, size, runtime, group))
+                         lambda: history_c_source(source, sizes, runtime, group))
     return None if module is None else module.rows
 
 
@@ -606,6 +612,18 @@ def _compile(path: str, c_source: str) -> None:
         kernel_aot._write_atomically(path + ".sha256", digest.encode())
     finally:
         shutil.rmtree(build, ignore_errors=True)
+
+
+# a change of the translation that the kernel text and the wrapper's text do not show asks for a new number
+TRANSLATION_VERSION = 1
+
+
+def _module_name(source: str, wrapper: str, shape) -> str:
+    """The native module's name: the SHA-256 of everything its C text is made from (the kernel text, the
+    wrapper, the sizes and the translator's version), so a cached module is never one of another text."""
+    from . import kernel_cache
+    key = f"{TRANSLATION_VERSION}\n{shape!r}\n{wrapper}\n{source}"
+    return kernel_cache.module_name(key).replace("kernel", "native")
 
 
 _LOADED: dict[str, object] = {}
@@ -680,7 +698,7 @@ def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable, pe
     None when this path is off or unavailable (:func:`load_module`)."""
     from . import kernel_cache
     size = kernels.layout["size"]
-    name = kernel_cache.module_name(kernels.source).replace("kernel", "native")
+    name = _module_name(kernels.source, _WRAPPER, (size, len(kernels.arguments), len(arrays)))
 
     def c_source():
         return flux_form_c_source(kernels.source, size, len(kernels.arguments), len(arrays))

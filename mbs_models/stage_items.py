@@ -93,12 +93,21 @@ class PlanetaryStageItems:
         speeds = [mbs.GetSensorStoredData(s) for s in self.sensor_speeds]
         col = -1  # planar nodes store (x, y, θ): the rotation is the last column
         t = angles[0][:, 0]
-        q = np.column_stack([a[:, col] for a in angles])
-        w = np.column_stack([v[:, col] for v in speeds])
-        self.extra["_deviations"] = (q, w)  # as recorded (the compiled mesh histories read these)
+        # column by column into column-major arrays (a column of the result is contiguous): as recorded (the
+        # compiled mesh histories read these), then with the reference motion, the same sums as q + Ω t
+        n, m = t.shape[0], len(angles)
+        q, w = np.empty((n, m), order="F"), np.empty((n, m), order="F")
+        for k, (a, v) in enumerate(zip(angles, speeds)):
+            q[:, k], w[:, k] = a[:, col], v[:, col]
+        self.extra["_deviations"] = (q, w)
         if self.reference_speeds:
-            ref = np.asarray(self.reference_speeds)[None, :]
-            q, w = q + ref * t[:, None], w + ref
+            ref = [float(x) for x in self.reference_speeds]
+            qa, wa = np.empty((n, m), order="F"), np.empty((n, m), order="F")
+            for k in range(m):
+                np.multiply(t, ref[k], out=qa[:, k])
+                qa[:, k] += q[:, k]
+                np.add(w[:, k], ref[k], out=wa[:, k])
+            q, w = qa, wa
         return t, q, w
 
     def absolute(self, t: float, coordinate: float, velocity: float, index: int) -> tuple[float, float]:

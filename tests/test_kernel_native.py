@@ -216,3 +216,29 @@ def test_compiled_mesh_histories_equal_the_numpy_ones(ring_turns):
         assert 0.001 < (force == 0.0).mean() < 0.9
     # the compiled path answers None where it cannot serve: planets on different reference speeds
     assert compiled_mesh_history(law, ref[:2] + [p, p + 1.0] + ref[4:], ring_turns, t, q, w) is None
+
+
+def test_compiled_machine_series_equal_the_numpy_ones():
+    """T_em (eq. (9)) and the six phase currents i = L(θ)⁻¹ψ over every sample, from the run kernel's own lines
+    compiled (electrical.machine_kernel.compiled_machine_series), against electrical.machine's numpy forms, on
+    fluxes read as a strided view (the flux sensor's columns) and a rotor turning through 1600 rad."""
+    from electrical.machine import currents, electromagnetic_torque_from_flux
+    from electrical.machine_kernel import compiled_machine_series
+    gen = PAPER.generator
+    rng = np.random.default_rng(4)
+    t = np.linspace(0.0, 10.0, 50001)
+    angle = 163.9 * t + 1e-3 * np.sin(900.0 * t)
+    recorded = np.column_stack([t] + [np.cos(314.16 * t - k * 2.0944) * (1.1 + 0.05 * rng.standard_normal(t.size))
+                                      for k in range(6)])
+    psi = recorded[:, 1:7]
+    assert not psi.flags["C_CONTIGUOUS"]
+    out = compiled_machine_series(gen, psi, angle)
+    assert out is not None
+    t_em, i = out
+    theta = gen.pole_pairs * angle
+    expected_t, expected_i = electromagnetic_torque_from_flux(gen, psi, theta), currents(gen, psi, theta)
+    assert i.shape == expected_i.shape == (t.size, 6)
+    assert np.abs(t_em - expected_t).max() <= 1e-10 * np.abs(expected_t).max()
+    assert np.abs(i - expected_i).max() <= 1e-10 * np.abs(expected_i).max()
+    assert np.abs(expected_t).max() > 1.0 and np.abs(expected_i).max() > 1.0
+    assert compiled_machine_series(gen, psi[:, :5], angle) is None
