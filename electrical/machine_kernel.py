@@ -227,5 +227,5 @@ def compiled_machine_series(generator: GeneratorParameters, psi, rotor_angle):
     if rows is None:
         return None
     out = np.empty((7, psi.shape[0], 1))
-    rows(np.zeros(psi.shape[0]), angle[:, None], psi, (0.0, 0.0), out)
+    kernel_native.run_rows(rows, np.zeros(psi.shape[0]), angle[:, None], psi, (0.0, 0.0), out)
     return out[0, :, 0], out[1:, :, 0].T

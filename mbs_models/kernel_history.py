@@ -44,5 +44,5 @@ def compiled_mesh_history(law: StageMeshLaw, reference_speeds, ring_turns: bool,
         return None
     # δ_sp − e, δ_rp − e, their rates, k_sp, k_rp, F_sp, F_rp: each samples × N
     out = np.empty((8, q.shape[0], n))
-    rows(t, q, w, runtime, out)
+    kernel_native.run_rows(rows, t, q, w, runtime, out)
     return MeshHistory(t, *out)

@@ -491,12 +491,15 @@ static int view_of(PyObject *o, Py_buffer *v, int ndim, Py_ssize_t rows, Py_ssiz
 
 #define AT(b, i, j) (*(const double *)((const char *)(b).buf + (i) * (b).strides[0] + (j) * (b).strides[1]))
 
-/* rows(t, q, v, runtime, out): history(t[i], q[i], v[i], runtime) for every sample i, its value j into
-   out[j / GROUP][i][j % GROUP] (out: C-contiguous, NOUT / GROUP blocks of samples x GROUP) */
+/* rows(t, q, v, runtime, out[, start, stop]): history(t[i], q[i], v[i], runtime) for every sample i (of
+   start <= i < stop), its value j into out[j / GROUP][i][j % GROUP] (out: C-contiguous, NOUT / GROUP blocks
+   of samples x GROUP); the GIL is released meanwhile, so threads may share the samples */
 static PyObject *rows(PyObject *module, PyObject *args)
 {
     PyObject *t, *q, *v, *runtime, *out;
-    if (!PyArg_ParseTuple(args, "OOOO!O", &t, &q, &v, &PyTuple_Type, &runtime, &out)) return NULL;
+    Py_ssize_t start = 0, stop = PY_SSIZE_T_MAX;
+    if (!PyArg_ParseTuple(args, "OOOO!O|nn", &t, &q, &v, &PyTuple_Type, &runtime, &out, &start, &stop))
+        return NULL;
     if (PyTuple_GET_SIZE(runtime) != NRUNTIME) {
         PyErr_Format(PyExc_ValueError, "gearsig native history: %zd runtime floats, expected %d",
                      PyTuple_GET_SIZE(runtime), NRUNTIME);
@@ -523,8 +526,10 @@ static PyObject *rows(PyObject *module, PyObject *args)
         return NULL;
     }
     double *oo = (double *)bo.buf, value[NOUT];
+    if (start < 0) start = 0;
+    if (stop > n) stop = n;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < n; i++) {
+    for (Py_ssize_t i = start; i < stop; i++) {
         x[0] = *(const double *)((const char *)bt.buf + i * bt.strides[0]);
         for (Py_ssize_t j = 0; j < QSIZE; j++) x[1 + j] = AT(bq, i, j);
         for (Py_ssize_t j = 0; j < VSIZE; j++) x[1 + QSIZE + j] = AT(bv, i, j);
@@ -537,7 +542,8 @@ static PyObject *rows(PyObject *module, PyObject *args)
 }
 
 static PyMethodDef METHODS[] = {
-    {"rows", rows, METH_VARARGS, "rows(t, q, v, runtime, out): the history kernel at every sample (compiled)"},
+    {"rows", rows, METH_VARARGS,
+     "rows(t, q, v, runtime, out[, start, stop]): the history kernel at every sample (compiled)"},
     {NULL, NULL, 0, NULL}
 };
 
@@ -573,6 +579,40 @@ def history_rows(source: str, sizes: tuple[int, int], runtime: int, group: int) 
     module = load_module(kernel_cache.cache_directory(), name,
                          lambda: history_c_source(source, sizes, runtime, group))
     return None if module is None else module.rows
+
+
+def run_rows(rows: Callable, t, q, v, runtime: tuple, out, threads: int | None = None) -> None:
+    """``rows`` (of :func:`history_rows`) over all samples, shared among ``threads`` threads (default: the
+    CPUs this process may use, at most 4; one for fewer than 20 000 samples): each evaluates a contiguous part
+    with the GIL released, into its own rows of ``out`` (the result is the same whatever the split)."""
+    n = len(t)
+    if threads is None:
+        try:
+            threads = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            threads = os.cpu_count() or 1
+        threads = min(threads, 4)
+    threads = max(1, min(int(threads), n // 10000))
+    if threads == 1:
+        rows(t, q, v, runtime, out)
+        return
+    import threading
+    bounds = [n * k // threads for k in range(threads + 1)]
+    errors: list[BaseException] = []
+
+    def part(k):
+        try:
+            rows(t, q, v, runtime, out, bounds[k], bounds[k + 1])
+        except BaseException as error:  # noqa: BLE001 (raised again in the caller's thread)
+            errors.append(error)
+    workers = [threading.Thread(target=part, args=(k,)) for k in range(1, threads)]
+    for worker in workers:
+        worker.start()
+    part(0)
+    for worker in workers:
+        worker.join()
+    if errors:
+        raise errors[0]
 
 
 # ---------------------------------------------------------------------------------------------------------

@@ -214,6 +214,16 @@ def test_compiled_mesh_histories_equal_the_numpy_ones(ring_turns):
     # the contact law acted: teeth apart part of the time, pressed the rest
     for force in (plain.force_sp, plain.force_rp):
         assert 0.001 < (force == 0.0).mean() < 0.9
+    # shared among threads (each its own samples, the GIL released) or not, the same numbers
+    from mbs_models import kernel_native, kernels
+    desc = law.description((ref[0], ref[1], ref[2], ref[-1] if ring_turns else 0.0), ring_turns)
+    source, _ = kernels.torsional_history_source(desc)
+    rows = kernel_native.history_rows(source, (m, m), 4, n)
+    runtime = tuple(kernels.runtime_arguments(desc).values())
+    one, three = np.empty((8, t.size, n)), np.empty((8, t.size, n))
+    kernel_native.run_rows(rows, t, q, w, runtime, one, threads=1)
+    kernel_native.run_rows(rows, t, q, w, runtime, three, threads=3)
+    assert np.array_equal(one, three) and np.array_equal(one[6], compiled.force_sp)
     # the compiled path answers None where it cannot serve: planets on different reference speeds
     assert compiled_mesh_history(law, ref[:2] + [p, p + 1.0] + ref[4:], ring_turns, t, q, w) is None
 
