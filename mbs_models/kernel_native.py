@@ -285,7 +285,7 @@ typedef struct {
     double *data[MAXA];
     Py_ssize_t n1[MAXA], len[MAXA];
     int matrix;             /* index of the Jacobian's array */
-    PyObject *watch, *fill, *container, *matrix_object;
+    PyObject *watch, *fill, *container, *matrix_object, *last;
     long period, counter;
 } Bound;
 
@@ -297,6 +297,7 @@ static void bound_free(PyObject *capsule)
     if (!b) return;
     for (Py_ssize_t k = 0; k < b->narrays; k++) PyBuffer_Release(&b->buffers[k]);
     Py_XDECREF(b->watch); Py_XDECREF(b->fill); Py_XDECREF(b->container); Py_XDECREF(b->matrix_object);
+    Py_XDECREF(b->last);
     PyMem_Free(b);
 }
 
@@ -338,13 +339,32 @@ static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_
     if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
     for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
     k_force(x, b->data, b->n1, b->len, out);
-    PyObject *r = PyTuple_New(SIZE);
+    /* The tuple of the previous call, when nobody but this function holds it or its floats any more (Exudyn
+       has read it into its vector and let it go), takes the new values in place: no object is allocated.
+       Nothing can see the change; anything still holding it gets a new tuple instead. */
+    PyObject *r = b->last;
+    if (r && Py_REFCNT(r) == 1) {
+        int own = 1;
+        for (Py_ssize_t i = 0; i < SIZE && own; i++) {
+            PyObject *f = PyTuple_GET_ITEM(r, i);
+            own = PyFloat_CheckExact(f) && Py_REFCNT(f) == 1;
+        }
+        if (own) {
+            for (Py_ssize_t i = 0; i < SIZE; i++) ((PyFloatObject *)PyTuple_GET_ITEM(r, i))->ob_fval = out[i];
+            Py_INCREF(r);
+            return r;
+        }
+    }
+    r = PyTuple_New(SIZE);
     if (!r) return NULL;
     for (Py_ssize_t i = 0; i < SIZE; i++) {
         PyObject *f = PyFloat_FromDouble(out[i]);
         if (!f) { Py_DECREF(r); return NULL; }
         PyTuple_SET_ITEM(r, i, f);
     }
+    Py_XDECREF(b->last);
+    b->last = r;
+    Py_INCREF(r);
     return r;
 }
 

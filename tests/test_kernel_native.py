@@ -252,3 +252,20 @@ def test_compiled_machine_series_equal_the_numpy_ones():
     assert np.abs(i - expected_i).max() <= 1e-10 * np.abs(expected_i).max()
     assert np.abs(expected_t).max() > 1.0 and np.abs(expected_i).max() > 1.0
     assert compiled_machine_series(gen, psi[:, :5], angle) is None
+
+
+def test_a_returned_force_tuple_that_is_still_held_never_changes():
+    """The force function refills its previous tuple in place only when nothing else holds it (Exudyn has
+    read it): a tuple the caller keeps keeps its values, one it let go comes back with the new ones."""
+    kern = _kernels("machine alone")
+    (fn, _, _), _ = _pair(kern)
+    states = _states(kern, 5)
+    first = fn(None, 0.0, 0, *next(states))
+    values = [float(x) for x in first]
+    second = fn(None, 1e-4, 0, *next(states))
+    assert second is not first and [float(x) for x in first] == values and list(second) != values
+    del first
+    held = list(second)
+    third = fn(None, 2e-4, 0, *next(states))
+    fourth_values = list(fn(None, 3e-4, 0, *next(states)))  # third still held: a new tuple, third unchanged
+    assert list(third) != held and fourth_values != list(third)
