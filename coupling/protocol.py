@@ -17,6 +17,7 @@ SOLVER_PROFILES = ("fast", "reference")
 KERNEL_CHOICES = ("auto", "numba", "python", "none")
 FAULT_LINES = ("auto", "all")
 FLUX_EQUATIONS = ("auto", "kernel", "separate")  # coupling.solver_settings
+STEP_RULES = ("accuracy", "fixed")  # coupling.solver_settings.choose_run_step
 
 
 MAX_SOLVER_STEPS = 2 ** 31 - 1  # Exudyn counts steps in a 32-bit int: beyond it the run "diverges" at t < 0
@@ -32,9 +33,16 @@ class RunProtocol:
     record_time : recorded time [s]; its inverse is the frequency resolution
     sample_rate : output sampling rate [Hz]; the solver's samples are low-pass filtered and
         decimated to it, so nothing above its Nyquist frequency folds back
-    step : solver time step [s]; 4e-5 s (default) is the largest whose rate is the 25 kHz output rate, and
-        its line table is within 0.14 dB of 1e-5 s on the paper's full-load case (3 f_m; the other lines within
-        0.04 dB; README)
+    step : solver time step [s], with ``step_rule = 'accuracy'`` the largest one; 4e-5 s (default) is the largest
+        whose rate is the 25 kHz output rate, and its line table is within 0.14 dB of 1e-5 s on the paper's
+        full-load case (3 f_m; the other lines within 0.04 dB; README)
+    step_rule : 'accuracy' (default): the run divides ``step`` by the smallest whole number n (1 to 8) for which
+        the predicted line error of the linearised gear train (mbs_models.step_accuracy: the generalized-α
+        response against the exact one, at each declared line) is at most 0.1 dB; the paper's stage keeps
+        4e-5 s, the GRC gearbox, whose helical pair mode lies near its 3 f_m, takes a sixth of it. Dividing
+        keeps every rate the step must divide (the output sampling, a converter's control period). The
+        choice is in the result's metadata (``step_choice``). 'fixed': ``step`` as given (the rk44 solver
+        always)
     solver : 'generalized_alpha' (implicit, the default) or 'rk44' (explicit)
     spectral_radius : numerical damping of the generalized-alpha solver at infinite frequency; None (default):
         the flux form's own (coupling.solver_settings): 0.3 for the separate flux equations, which had the
@@ -94,6 +102,7 @@ class RunProtocol:
     kernels: str = "auto"
     fault_lines: str = "auto"
     flux_equations: str = "auto"
+    step_rule: str = "accuracy"
 
     UNITS: ClassVar[dict[str, str]] = {"settle_time": "s", "record_time": "s", "sample_rate": "Hz", "step": "s",
                                        "resolution": "Hz", "search_hz": "Hz"}
@@ -120,6 +129,7 @@ class RunProtocol:
         require_choice("kernels", self.kernels, KERNEL_CHOICES)
         require_choice("fault_lines", self.fault_lines, FAULT_LINES)
         require_choice("flux_equations", self.flux_equations, FLUX_EQUATIONS)
+        require_choice("step_rule", self.step_rule, STEP_RULES)
         require_positive("resolution", self.resolution, "Hz")
         if self.record_time * self.resolution < 1.0 - 1e-9:
             raise ParameterError("record_time", quantity(self.record_time, "s"),

@@ -258,6 +258,8 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     fidelity = params.fidelity if fidelity is None else require_choice("fidelity", fidelity, FIDELITIES)
     if fidelity != params.fidelity:  # the result's parameters_toml must reproduce the run
         params = dataclasses.replace(params, fidelity=fidelity)
+    # the step the run takes: the largest given one, divided until the predicted line error is small enough
+    protocol, step_choice = solver_settings.choose_run_step(params, protocol, fidelity, drive)
     check_run_memory(params, protocol)  # before anything is built: the whole run is kept in memory
     wall_start = wallclock.perf_counter()
     # every check before the build, in one place (what sweep --dry-run makes too)
@@ -281,6 +283,8 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     result = post_process(mbs, params, protocol, items)
     check_steady_start(params, result.metadata)  # a start that was no steady state gives a transient: refused
     result.metadata["solver_statistics"] = statistics
+    result.metadata["step_choice"] = (step_choice.as_dict() if step_choice is not None
+                                      else {"step_s": protocol.step, "rule": "fixed"})
     result.metadata["wall_s"] = wallclock.perf_counter() - wall_start
     return result
 

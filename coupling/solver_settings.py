@@ -60,3 +60,45 @@ def flux_integration_state(protocol: RunProtocol):
     fluxes are integrated by the trapezoidal rule as the separate form's are, and only the mechanics are damped."""
     from mbs_models.flux_trapezoid import new_state
     return new_state(spectral_radius(protocol, kernel_form=True))
+
+
+def _line_stage(line, stages: int) -> int | None:
+    """The 0-based stage whose meshes excite ``line`` (a LineSpec): its group ``stage`` / ``stage_K`` or its name's
+    ``sK.`` prefix; None for a line no stage declares (a drive's) in a chain."""
+    import re
+    if line.group == "stage" or stages == 1:
+        return 0
+    for text, pattern in ((line.group, r"^stage_(\d+)$"), (line.name, r"^s(\d+)\.")):
+        match = re.match(pattern, text)
+        if match and 1 <= int(match.group(1)) <= stages:
+            return int(match.group(1)) - 1
+    return None
+
+
+def choose_run_step(params, protocol: RunProtocol, fidelity: str, drive=None):
+    """(protocol, StepChoice or None): the protocol with the step the run takes, and the choice that gave it.
+
+    With ``protocol.step_rule == 'accuracy'`` and the generalized-α solver, the step is ``protocol.step`` divided
+    by the smallest whole number whose predicted line error (:func:`mbs_models.step_accuracy.choose_step`, the
+    linearised gear train with the generator rotor at the run's load, ρ∞ of the run's flux form) is within
+    :data:`mbs_models.step_accuracy.PREDICTED_ERROR_LIMIT_DB` on every line the run declares. Otherwise the
+    protocol as given and None. The returned protocol's ``step_rule`` is 'fixed', so it is not chosen again."""
+    import dataclasses
+
+    from mbs_models.gearbox import as_chain
+    from mbs_models.step_accuracy import choose_step, linear_gear_train
+    from .drivetrain import drive_and_operating_point
+    from .postprocess import line_specs
+    from .rotor_circuits import RotorCircuitRun
+    if protocol.step_rule != "accuracy" or protocol.solver != "generalized_alpha":
+        return protocol, None
+    chain = as_chain(params.gearbox)
+    drive, point = drive_and_operating_point(params, protocol, drive, RotorCircuitRun(params))
+    input_speed = point.generator.speed / chain.kinematic_ratio  # the start, as add_drivetrain builds it
+    # the excitation ΔK q_static is linear in the torque, the predicted ratio not: any torque but 0 gives it
+    torque = point.carrier_torque if point.carrier_torque != 0.0 else 1.0
+    model = linear_gear_train(chain, params.generator.rotor_inertia, torque, fidelity)
+    lines = [(line.name, line.frequency_hz, _line_stage(line, len(chain.stages)))
+             for line in line_specs(params, None, input_speed, protocol.fault_lines, drive)]
+    choice = choose_step(model, lines, protocol.step, spectral_radius(protocol, flux_form_chosen(protocol, fidelity)))
+    return dataclasses.replace(protocol, step=choice.step, step_rule="fixed"), choice

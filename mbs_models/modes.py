@@ -175,15 +175,20 @@ def _quiet_settings():
     return settings
 
 
-def system_matrices(mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def system_matrices(mbs, with_damping: bool = False) -> tuple[np.ndarray, ...]:
     """Mass, (symmetrised) stiffness and constraint Jacobian ∂g/∂q of the ODE2 part, obtained as
-    exudyn.solver.ComputeODE2Eigenvalues obtains them (static solver, numerical Jacobian of user functions)."""
+    exudyn.solver.ComputeODE2Eigenvalues obtains them (static solver, numerical Jacobian of user functions);
+    with ``with_damping`` also the damping matrix −∂f/∂q̇ (not symmetrised) as a fourth item."""
     import exudyn as exu
     solver = exu.MainSolverStatic()
     solver.InitializeSolver(mbs, _quiet_settings())
     n, n1, nae = solver.GetODE2size(), solver.GetODE1size(), solver.GetAEsize()
     solver.ComputeMassMatrix(mbs)
-    mass = np.asarray(solver.GetSystemMassMatrix())[:n, :n]
+    mass = np.asarray(solver.GetSystemMassMatrix())[:n, :n].copy()
+    damping = None
+    if with_damping:
+        solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=0, scalarFactor_ODE2_t=-1, scalarFactor_ODE1=0)
+        damping = np.asarray(solver.GetSystemJacobian())[:n, :n].copy()
     solver.ComputeJacobianODE2RHS(mbs, scalarFactor_ODE2=-1, scalarFactor_ODE2_t=0, scalarFactor_ODE1=0)
     if nae:
         solver.ComputeJacobianAE(mbs, scalarFactor_ODE2=1.0, scalarFactor_ODE2_t=0.0, scalarFactor_ODE1=0.0,
@@ -191,6 +196,8 @@ def system_matrices(mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     jac = np.asarray(solver.GetSystemJacobian())
     stiffness = jac[:n, :n]
     constraints = jac[n + n1:n + n1 + nae, :n] if nae else np.zeros((0, n))
+    if with_damping:
+        return mass, 0.5 * (stiffness + stiffness.T), constraints, damping
     return mass, 0.5 * (stiffness + stiffness.T), constraints
 
 

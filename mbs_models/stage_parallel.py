@@ -38,6 +38,12 @@ class ParallelModel:
     def mesh_settings(self):
         return self.stage.mesh
 
+    def scaled_mesh_stiffness(self, factor: float) -> _par.ParallelStageParameters:
+        """The stage with its single-pair stiffness K_min [N/m] (and so every mesh stiffness) times ``factor``
+        (the linearised excitation of :mod:`mbs_models.step_accuracy`)."""
+        import dataclasses
+        return dataclasses.replace(self.stage, mesh=dataclasses.replace(self.stage.mesh, k_min=self.geo.k_min * factor))
+
     def static_state(self, input_speed: float, input_torque: float) -> dict[str, Any]:
         """Speeds [rad/s], torques [N·m], the static mesh force T_in/rb_in [N] and deflection F/k̄ [m]."""
         s = _par.parallel_static_state(self.stage, input_torque)

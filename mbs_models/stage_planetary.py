@@ -100,6 +100,15 @@ class PlanetaryModel:
         """The stage's mesh settings (waveform, harmonics, smoothing, contact law, ...)."""
         return self.gb.mesh
 
+    def scaled_mesh_stiffness(self, factor: float) -> PlanetaryStageSpec:
+        """The stage with the single-pair stiffness of both meshes, K_min,sp and K_min,rp [N/m], times ``factor``
+        (the linearised excitation of :mod:`mbs_models.step_accuracy`)."""
+        import dataclasses
+        geo = stage_geometry(self.gb)
+        mesh = dataclasses.replace(self.gb.mesh, k_min=None, mean_stiffness_sp=None, mean_stiffness_rp=None,
+                                   k_min_sp=geo.k_min_sp * factor, k_min_rp=geo.k_min_rp * factor)
+        return dataclasses.replace(self.spec, gearbox=dataclasses.replace(self.gb, mesh=mesh))
+
     def static_state(self, input_speed: float, input_torque: float) -> dict[str, Any]:
         """Speeds [rad/s], torques [N·m] (T_out = T_in / kinematic ratio), the static mesh force per planet
         F = T_c/(N (rb_s + rb_r)) [N] and the deflections F/k̄ [m] (docs/model.md section 3)."""

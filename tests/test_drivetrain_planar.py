@@ -141,7 +141,11 @@ def test_bearing_forces_are_in_the_result(planar_example):
             force = result.series[f"F_bearing_{member}_{axis}"]
             assert result.series[f"delta_bearing_{member}_{axis}"].shape == force.shape == result.time.shape
             assert result.metadata["series_units"][f"F_bearing_{member}_{axis}"] == "N"
-            tol = 1e-5 * (np.abs(force).max() + 1.0)  # the series may be stored as float32 (results.py)
+            # the series may be stored as float32 (results.py), and where the step is below the sampling
+            # period (this file's modes make the step rule take 8e-6 s, 5 steps a sample) they are low-pass
+            # filtered before decimation: their extremes may pass the solver samples' by the filter's ringing
+            assert result.metadata["step_choice"]["divisor"] > 1
+            tol = 1e-4 * (np.abs(force).max() + 1.0)
             assert extremes[f"{member}_{axis}"]["min"] <= force.min() + tol
             assert extremes[f"{member}_{axis}"]["max"] >= force.max() - tol
     t_c = result.metadata["start"]["carrier_torque_Nm"]
@@ -252,7 +256,9 @@ def test_a_planar_run_at_large_angles_converges_with_that_tolerance(monkeypatch)
     sun_angle = _carrier_turns_on(monkeypatch, 340)
     params = load_config(PLANAR_BEARINGS)
     # the separate flux equations, as in that run (the kernel form's Newton stops on its relative tolerance)
-    protocol = RunProtocol(settle_time=0.02, record_time=0.04, resolution=25.0, flux_equations="separate")
+    # at the step of that run (the step rule would take 8e-6 s for this file's 1.19 kHz mode near 2 f_m)
+    protocol = RunProtocol(settle_time=0.02, record_time=0.04, resolution=25.0, flux_equations="separate",
+                           step_rule="fixed")
     with pytest.raises(RunDiverged, match="Newton did not converge"):
         run_drivetrain(params, dataclasses.replace(protocol, newton_absolute_tolerance=1e-4))
     import exudyn as exu

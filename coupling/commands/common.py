@@ -61,7 +61,12 @@ def add_protocol_arguments(parser) -> None:
     parser.add_argument("--record", type=float, default=defaults.record_time, help="record time [s] (default 10)")
     parser.add_argument("--stiffness", choices=("varying", "constant"), default="varying",
                         help="mesh stiffness: the gearbox's waveform, or constant ε K_min (the paper's Fig. 7c)")
-    parser.add_argument("--step", type=float, default=defaults.step, help=f"solver step [s] (default {defaults.step:g})")
+    parser.add_argument("--step", type=float, default=defaults.step,
+                        help=f"solver step [s] (default {defaults.step:g}); with --step-rule accuracy the largest one")
+    parser.add_argument("--step-rule", choices=("accuracy", "fixed"), default=defaults.step_rule,
+                        help="'accuracy' (default): divide --step by the smallest whole number (up to 8) whose "
+                             "predicted line error, from the linearised gear train, is within 0.1 dB (a mode near "
+                             "a line needs a finer step: the GRC gearbox takes half of 4e-5 s); 'fixed': --step as given")
     parser.add_argument("--sample-rate", type=float, default=defaults.sample_rate,
                         help=f"output sampling rate [Hz] (default {defaults.sample_rate:g})")
     parser.add_argument("--resolution", type=float, default=None,
@@ -123,7 +128,8 @@ def protocol_from_args(args):
                        resolution=args.resolution if args.resolution is not None else 1.0 / args.record,
                        current_order=args.current_order, solver_profile=args.solver_profile,
                        kernels=args.kernels, flux_equations=getattr(args, "flux_equations", "auto"),
-                       fault_lines=getattr(args, "fault_lines", "auto"))
+                       fault_lines=getattr(args, "fault_lines", "auto"),
+                       step_rule=getattr(args, "step_rule", "accuracy"))
 
 
 def parse_fault(text: str):
