@@ -338,32 +338,66 @@ class ChainModes:
                 "coordinates": list(self.coordinate_names)}
 
 
+@dataclass(frozen=True)
+class LinearisedChain:
+    """A chain built for linearisation (:func:`linearised_chain`): Exudyn's mass, stiffness (symmetrised) and,
+    if asked, damping matrices over the ODE2 coordinates, the constraint Jacobian, the static coordinates, the
+    index of the generator rotor's rotation coordinate (None without a generator) and the system (for names)."""
+
+    mass: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray | None
+    constraints: np.ndarray
+    static_coordinates: np.ndarray
+    rotor_coordinate: int | None
+    mbs: Any
+
+
+def linearised_chain(chain: GearboxChain, fidelity: str = "torsional", output_extra_inertia: float = 0.0,
+                     generator_inertia: float | None = None, input_torque: float = 0.0,
+                     damping: bool = False) -> LinearisedChain:
+    """The chain about rest with every mesh at its mean stiffness (constant waveform, no TE), at the static
+    deflection of ``input_torque`` [N·m] on the first input, as a run builds it: ``generator_inertia`` [kg·m²]
+    lumped into the last output member or, where the last stage has an ``output_shaft``, a body of its own
+    behind that shaft (:func:`add_rotor_behind_shaft`, coordinate ``generator_rotor.theta``);
+    ``output_extra_inertia`` [kg·m²] lumped into the last output in any case. The one linearisation of the
+    package: the modes (:func:`chain_modes`) and the step rule (:mod:`mbs_models.step_accuracy`) use it."""
+    import exudyn as exu
+
+    from .modes import system_matrices
+    chain = as_chain(chain)
+    mbs = exu.SystemContainer().AddSystem()
+    behind_shaft = generator_inertia is not None and chain.output_shaft is not None
+    lumped = output_extra_inertia + (generator_inertia if generator_inertia is not None and not behind_shaft else 0.0)
+    items = add_gearbox(mbs, chain, fidelity=fidelity, input_torque=input_torque, output_extra_inertia=lumped,
+                        waveform="constant", transmission_error=False, damping=damping, node_sensors=False)
+    node = items.output_node if generator_inertia is not None else None
+    if behind_shaft:  # the shaft's twist is no mesh deflection: its static value is left at 0
+        node = add_rotor_behind_shaft(mbs, items.output_marker, chain.output_shaft, generator_inertia)[0]
+    mbs.Assemble()
+    q_static = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial), dtype=float)
+    matrices = system_matrices(mbs, with_damping=damping)
+    rotor = None
+    if node is not None:  # the rotation is the node's last coordinate (Node1D θ, or (x, y, θ) of a planar member)
+        rotor = mbs.GetNodeODE2Index(node) + len(np.ravel(mbs.GetNodeParameter(node, "referenceCoordinates"))) - 1
+    return LinearisedChain(matrices[0], matrices[1], matrices[3] if damping else None, matrices[2], q_static, rotor,
+                           mbs)
+
+
 def chain_modes(chain: GearboxChain, fidelity: str = "torsional", output_extra_inertia: float = 0.0,
                 rigid_tolerance: float = 1e-8, generator_inertia: float | None = None) -> ChainModes:
     """Modes of the chain linearised about rest with every mesh at its mean stiffness (constant waveform, no TE,
-    no damping): Exudyn's assembled mass and stiffness matrices (:func:`mbs_models.modes.system_matrices`),
-    projected on the null space of the constraints (rigid couplings, rigid bearings), then the symmetric problem
-    K v = ω² M v.
+    no damping; :func:`linearised_chain`): Exudyn's assembled mass and stiffness matrices
+    (:func:`mbs_models.modes.system_matrices`), projected on the null space of the constraints (rigid couplings,
+    rigid bearings), then the symmetric problem K v = ω² M v.
 
     generator_inertia : the generator rotor [kg·m²] as a run has it: lumped into the last output member, or,
         where the last stage has an ``output_shaft``, a body of its own behind that shaft
         (:func:`add_rotor_behind_shaft`, coordinate ``generator_rotor.theta``). ``output_extra_inertia``
         [kg·m²] is lumped into the last output member in any case."""
-    import exudyn as exu
     from scipy.linalg import eigh, null_space
-
-    from .modes import system_matrices
-    chain = as_chain(chain)
-    mbs = exu.SystemContainer().AddSystem()
-    lumped = output_extra_inertia
-    if generator_inertia is not None and chain.output_shaft is None:
-        lumped += generator_inertia
-    items = add_gearbox(mbs, chain, fidelity=fidelity, output_extra_inertia=lumped, waveform="constant",
-                        transmission_error=False, damping=False, node_sensors=False)
-    if generator_inertia is not None and chain.output_shaft is not None:
-        add_rotor_behind_shaft(mbs, items.output_marker, chain.output_shaft, generator_inertia)
-    mbs.Assemble()
-    mass, stiffness, constraints = system_matrices(mbs)
+    linear = linearised_chain(chain, fidelity, output_extra_inertia, generator_inertia)
+    mass, stiffness, constraints = linear.mass, linear.stiffness, linear.constraints
     basis = null_space(constraints) if constraints.shape[0] else np.eye(mass.shape[0])
     m_r = basis.T @ mass @ basis
     k_r = basis.T @ stiffness @ basis
@@ -373,7 +407,7 @@ def chain_modes(chain: GearboxChain, fidelity: str = "torsional", output_extra_i
     values, vectors = values[order], (basis @ reduced)[:, order]
     top = float(values.max()) if values.size else 0.0
     freqs = tuple(0.0 if lam <= rigid_tolerance * top else math.sqrt(lam) / (2.0 * math.pi) for lam in values)
-    names = tuple(_coordinate_names(mbs))
+    names = tuple(_coordinate_names(linear.mbs))
     return ChainModes(fidelity, freqs, vectors, names)
 
 

@@ -1,5 +1,5 @@
 """How much a fixed-step generalized-α run changes a line, predicted from the linearised gear train (docs/model.md
-section 6.4), and the largest step that keeps the prediction within a limit.
+section 6.3, "The step rule"), and the largest step that keeps the prediction within a limit.
 
 Exudyn's generalized-α (Arnold and Brüls 2007: equilibrium at t_{n+1}, an acceleration-like variable a) applied
 to M q̈ + D q̇ + K q = F e^{iΩt} has the steady discrete solution q_n = X z^n, z = e^{iΩh}, with
@@ -106,54 +106,31 @@ def _null_space(constraints: np.ndarray, size: int) -> np.ndarray:
     return vt[rank:].T
 
 
-def _assembled(chain, fidelity: str, generator_inertia: float, input_torque: float):
-    """Mass, damping, stiffness, constraint Jacobian, static coordinates and the generator rotor's coordinate
-    index of ``chain`` built as a run builds it (:func:`mbs_models.gearbox.add_gearbox`, the rotor lumped into the
-    last output or behind the output shaft), at rest under ``input_torque`` [N·m]."""
-    import exudyn as exu
-
-    from .gearbox import add_gearbox, add_rotor_behind_shaft
-    from .modes import system_matrices
-    mbs = exu.SystemContainer().AddSystem()
-    behind_shaft = chain.output_shaft is not None
-    items = add_gearbox(mbs, chain, fidelity=fidelity, input_torque=input_torque,
-                        output_extra_inertia=0.0 if behind_shaft else generator_inertia, waveform="constant",
-                        transmission_error=False, damping=True, node_sensors=False)
-    if behind_shaft:
-        # the shaft's twist is no mesh deflection: ΔK q_static does not depend on it
-        node = add_rotor_behind_shaft(mbs, items.output_marker, chain.output_shaft, generator_inertia)[0]
-    else:
-        node = items.output_node
-    mbs.Assemble()
-    q_static = np.asarray(mbs.systemData.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial), dtype=float)
-    mass, stiffness, constraints, damping = system_matrices(mbs, with_damping=True)
-    rotation = mbs.GetNodeODE2Index(node) + len(np.ravel(mbs.GetNodeParameter(node, "referenceCoordinates"))) - 1
-    return mass, damping, stiffness, constraints, q_static, rotation
-
-
 def linear_gear_train(chain, generator_inertia: float, input_torque: float, fidelity: str = "torsional"
                       ) -> LinearGearTrain:
     """The :class:`LinearGearTrain` of ``chain`` (a GearboxChain or one stage's GearboxParameters) with the generator
-    rotor of ``generator_inertia`` [kg·m²], loaded by ``input_torque`` [N·m] on the first stage's input.
-    Each stage's excitation is the change of the system's stiffness when that stage's meshes are 1 % stiffer
-    (the stage's ``scaled_mesh_stiffness``), applied to the static deflection."""
-    from .gearbox import as_chain, model_of
+    rotor of ``generator_inertia`` [kg·m²], loaded by ``input_torque`` [N·m] on the first stage's input
+    (:func:`mbs_models.gearbox.linearised_chain`, with damping). Each stage's excitation is the change of the
+    system's stiffness when that stage's meshes are 1 % stiffer (the stage's ``scaled_mesh_stiffness``), applied
+    to the static deflection."""
+    from .gearbox import as_chain, linearised_chain, model_of
     chain = as_chain(chain)
     require_positive("generator_inertia", generator_inertia, "kg m^2")
-    mass, damping, stiffness, constraints, q_static, rotation = _assembled(chain, fidelity, generator_inertia,
-                                                                           input_torque)
-    basis = _null_space(constraints, mass.shape[0])
+    base = linearised_chain(chain, fidelity, generator_inertia=generator_inertia, input_torque=input_torque,
+                            damping=True)
+    basis = _null_space(base.constraints, base.mass.shape[0])
     excitations = []
     for k, stage in enumerate(chain.stages):
         stiffer = list(chain.stages)
         stiffer[k] = model_of(stage).scaled_mesh_stiffness(1.0 + _STIFFNESS_PERTURBATION)
-        k_stiffer = _assembled(dataclasses.replace(chain, stages=tuple(stiffer)), fidelity, generator_inertia,
-                               input_torque)[2]
-        excitations.append(basis.T @ ((k_stiffer - stiffness) @ q_static) / _STIFFNESS_PERTURBATION)
-    m_r, d_r, k_r = (basis.T @ x @ basis for x in (mass, damping, stiffness))
+        k_stiffer = linearised_chain(dataclasses.replace(chain, stages=tuple(stiffer)), fidelity,
+                                     generator_inertia=generator_inertia, input_torque=input_torque).stiffness
+        excitations.append(basis.T @ ((k_stiffer - base.stiffness) @ base.static_coordinates)
+                           / _STIFFNESS_PERTURBATION)
+    m_r, d_r, k_r = (basis.T @ x @ basis for x in (base.mass, base.damping, base.stiffness))
     values = np.linalg.eigvals(np.linalg.solve(m_r, k_r))
     freqs = tuple(sorted(math.sqrt(abs(v.real)) / (2.0 * math.pi) for v in values))
-    return LinearGearTrain(m_r, d_r, k_r, basis[rotation], tuple(excitations), freqs)
+    return LinearGearTrain(m_r, d_r, k_r, basis[base.rotor_coordinate], tuple(excitations), freqs)
 
 
 @dataclass(frozen=True)
