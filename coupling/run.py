@@ -368,6 +368,7 @@ def run_summary(result: RunResult) -> dict:
             "load_sharing": result.metadata.get("load_sharing"),
             "load_sharing_factor": result.metadata.get("load_sharing_factor"),
             "solver_statistics": result.metadata["solver_statistics"],
+            **({"step_choice": result.metadata["step_choice"]} if "step_choice" in result.metadata else {}),
             "wall_s": result.metadata["wall_s"],
             "fidelity": result.metadata.get("fidelity", "torsional"),
             **{key: result.metadata[key] for key in WIND_SUMMARY_KEYS if key in result.metadata},

@@ -54,6 +54,10 @@ def test_run_json_contract(short_run):
     summary, _, _ = short_run
     for key in ("mean_speed_sun_rpm", "mean_speed_carrier_rpm", "mean_torque_Nm", "lines", "wall_s"):
         assert key in summary
+    # the step rule's choice: the paper's stage keeps the step it was given (its modes lie far above its lines)
+    choice = summary["step_choice"]
+    assert choice["divisor"] == 1 and choice["step_s"] == choice["largest_step_s"]
+    assert abs(choice["worst_predicted_error_db"]) <= choice["limit_db"]
     for line in summary["lines"]:
         assert {"signal", "name", "predicted_hz", "found_hz", "level_db", "above_floor_db", "resolved", "group",
                 "detected"} == set(line)
