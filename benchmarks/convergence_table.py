@@ -18,8 +18,10 @@ def main() -> int:
     from coupling.run import run_drivetrain
     params = get_preset("daneshi_far_2012")
     base = run_drivetrain(params, RunProtocol())
-    variants = [("step 2e-5 s", RunProtocol(step=2e-5)), ("step 1e-5 s", RunProtocol(step=1e-5)),
-                ("50 kHz output", RunProtocol(step=2e-5, sample_rate=50000.0)),
+    # the steps as named (the step rule keeps the paper's stage at any of them, but the table says what it ran)
+    variants = [("step 2e-5 s", RunProtocol(step=2e-5, step_rule="fixed")),
+                ("step 1e-5 s", RunProtocol(step=1e-5, step_rule="fixed")),
+                ("50 kHz output", RunProtocol(step=2e-5, sample_rate=50000.0, step_rule="fixed")),
                 ("reference profile", RunProtocol(solver_profile="reference"))]
     others = []
     for label, protocol in variants:

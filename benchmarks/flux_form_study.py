@@ -69,7 +69,8 @@ def run(case: str, step: float, form: str, radius: float, relative_tolerance: fl
         solver_settings.KERNEL_RELATIVE_TOLERANCE = relative_tolerance
     try:
         protocol = RunProtocol(load=load, settle_time=settle, record_time=record, resolution=1.0 / record, step=step,
-                               spectral_radius=radius, flux_equations=form)
+                               spectral_radius=radius, flux_equations=form,
+                               step_rule="fixed")  # the study measures the step it names
         start = time.perf_counter()
         result = run_module.run_drivetrain(params, protocol, fidelity=fidelity,
                                            mesh_modifiers=tooth_fault(params) if fault else None)

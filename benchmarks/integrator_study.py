@@ -47,7 +47,8 @@ def run(params, load, step, rate, radius, settle, record, modifiers=None) -> dic
     rule_module.check_chain_time_step = lambda *a, **k: None  # the study measures the rule's candidates
     try:  # the separate flux equations at every step ('auto' takes the kernel form at 2e-5 s and finer)
         protocol = RunProtocol(load=load, settle_time=settle, record_time=record, resolution=1.0 / record,
-                               step=step, sample_rate=rate, spectral_radius=radius, flux_equations="separate")
+                               step=step, sample_rate=rate, spectral_radius=radius, flux_equations="separate",
+                               step_rule="fixed")  # the study measures the step it names
         start = time.perf_counter()
         result = run_module.run_drivetrain(params, protocol, mesh_modifiers=modifiers)
         wall = time.perf_counter() - start
