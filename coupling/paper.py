@@ -9,9 +9,7 @@ import csv
 import functools
 import io
 import math
-import os
 import time
-import traceback
 from pathlib import Path
 from typing import Callable
 
@@ -93,44 +91,31 @@ class BatchClock:
 def case_fingerprint(case: Case, keep_series: bool) -> str:
     """What a paper case's files depend on: its parameters and protocol (the sweep's hash), and whether it
     kept every series. ``--resume`` keeps a finished case only when this is unchanged."""
-    from .sweep import fingerprint
+    from .case_store import fingerprint
     return f"{fingerprint(case.params, case.protocol)}:{'all_series' if keep_series else 'paper_series'}"
 
 
 def _paper_case(case: Case, out: str, write_outputs: bool, keep_series: bool = False) -> CaseOutcome:
     """One of the paper's runs, in a worker: lines.csv always; run.npz only for the cases the figures are
     made from (T_em and i_sa) unless ``keep_series`` (every case, every series). A finished case (ok or
-    failed) writes its marker ``summary.json`` last (:func:`coupling.sweep.read_case_marker`)."""
-    outcome = _run_paper_case(case, out, keep_series)
-    from .sweep import _finish
-    _finish(Path(out) / case.name, case.name, {"load": case.protocol.load, "stiffness": case.protocol.stiffness},
-            case_fingerprint(case, keep_series), outcome.ok, outcome.error, outcome.summary)
-    return outcome
-
-
-def _run_paper_case(case: Case, out: str, keep_series: bool) -> CaseOutcome:
+    failed) writes its marker ``summary.json`` last (:mod:`coupling.case_store`)."""
+    from .case_store import finish_case, run_case, start_case
     from .outputs import write_run_outputs
-    from .run import RunDiverged, run_drivetrain, run_summary
-    from .sweep import _start
     directory = Path(out) / case.name
-    _start(directory)  # made (or touched) first: the parent tells a started case by it (interrupts)
-    try:
-        result = run_drivetrain(case.params, case.protocol)
+    start_case(directory)  # made (or touched) first: the parent tells a started case by it (interrupts)
+
+    def write(result, where: Path) -> None:
         if keep_series:
-            write_run_outputs(result, directory, case.params)
-        else:
-            result.lines_to_csv(directory / "lines.csv")
-            if case.name in (FULL_LOAD, CONSTANT):
-                result.save(directory / "run.npz", series=PAPER_SERIES)
-        summary = run_summary(result)
-        summary["characteristic_frequencies_hz"] = result.metadata["characteristic_frequencies_hz"]
-        summary["protocol"] = result.metadata["protocol"]
-        return CaseOutcome(case.name, True, summary, directory=str(directory))
-    except (ParameterError, RunDiverged) as error:
-        return CaseOutcome(case.name, False, error=str(error), directory=str(directory))
-    except Exception as error:  # a batch keeps going; the case says what broke
-        return CaseOutcome(case.name, False, error=f"{type(error).__name__}: {error}\n{traceback.format_exc()}",
-                           directory=str(directory))
+            write_run_outputs(result, where, case.params)
+            return
+        result.lines_to_csv(where / "lines.csv")
+        if case.name in (FULL_LOAD, CONSTANT):
+            result.save(where / "run.npz", series=PAPER_SERIES)
+
+    outcome = run_case(case.name, directory, case.params, case.protocol, write)
+    finish_case(directory, case.name, {"load": case.protocol.load, "stiffness": case.protocol.stiffness},
+                case_fingerprint(case, keep_series), outcome.ok, outcome.error, outcome.summary)
+    return outcome
 
 
 SUMMARY_CSV = "summary.csv"
@@ -156,7 +141,7 @@ def summary_csv_text(cases: list[Case], outcomes: list[CaseOutcome]) -> str:
 
 def _kept_cases(cases: list[Case], cases_dir: Path, keep_series: bool) -> dict[str, CaseOutcome]:
     """The cases an earlier ``gearsig paper`` into the same directory finished (ok) from the same inputs."""
-    from .sweep import read_case_marker
+    from .case_store import read_case_marker
     kept = {}
     for case in cases:
         marker = read_case_marker(cases_dir / case.name)

@@ -53,19 +53,16 @@ Example (a notebook)::
 from __future__ import annotations
 
 import copy
-import csv
 import dataclasses
 import hashlib
-import io
 import itertools
 import json
 import os
 import re
 import sys
 import time
-import traceback
 import types
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -76,7 +73,9 @@ from .config import dump_config, from_dict
 from .parameters import DrivetrainParameters
 from .preflight import check_run
 from .protocol import RunProtocol
-from .results import write_atomically
+from .sweep_results import SUMMARY_CSV, SweepResult
+from .case_store import (ERROR_FILE, MARKER, json_default, finish_case, fingerprint,  # noqa: F401
+                         read_case_marker, run_case, start_case, write_json, write_text)
 from .study import BatchInterrupted, Case, CaseOutcome, default_workers, run_cases
 from .variations import (MAX_CASES, MAX_VALUES, Variation, VariationsLike, _resolve, _Target,  # noqa: F401
                          parse_variation, parse_variations)
@@ -87,10 +86,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 OUTPUT_MODES = ("full", "data", "lines")
-MARKER = "summary.json"
-ERROR_FILE = "error.txt"
 PARAMETERS_FILE = "parameters.toml"
-SUMMARY_CSV = "summary.csv"
 MANIFEST = "sweep.json"
 CASES_DIR = "cases"
 INSTALL_HINT = 'pip install "gearsig[distributed]"'
@@ -136,14 +132,6 @@ def case_name(values: Mapping[str, float | int]) -> str:
     if len(text) > 180:  # file systems stop at 255 bytes; keep a readable head and make it unique
         text = text[:160] + "-" + hashlib.sha1(text.encode()).hexdigest()[:12]
     return text
-
-
-def fingerprint(params: DrivetrainParameters, protocol: RunProtocol) -> str:
-    """A hash of everything a run's numbers depend on: the parameters (as TOML) and the protocol."""
-    # provenance is left out: the same drive train read from a renamed file is the same case
-    physics = dataclasses.replace(params, name="", citation="", assumed=(), notes=())
-    text = dump_config(physics) + json.dumps(dataclasses.asdict(protocol), sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _set_path(data: dict, target: _Target, value: float | int) -> None:
@@ -240,210 +228,32 @@ def _check_reproducible(params: DrivetrainParameters) -> None:
 
 
 # ------------------------------------------------------------------------------------------ one case
-def _write_text(path: Path, text: str) -> Path:
-    return write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-def _write_json(path: Path, obj: Any) -> Path:
-    return _write_text(path, json.dumps(obj, indent=1, default=_json_default) + "\n")
-
-
-def _json_default(obj: Any):
-    if hasattr(obj, "item"):  # numpy scalars
-        return obj.item()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
-def _finish(directory: Path, name: str, values: Mapping[str, Any], case_fingerprint: str, ok: bool, error: str,
-            summary: dict, status: str = "") -> None:
-    """Write a case's error file and, last, its marker: from then on the case is over (status 'ok',
-    'failed' or 'interrupted'; only 'ok' is kept by --resume)."""
-    if not ok:
-        _write_text(directory / ERROR_FILE, error.rstrip() + "\n")
-    status = status or ("ok" if ok else "failed")
-    _write_json(directory / MARKER, {"name": name, "status": status, "values": dict(values),
-                                     "fingerprint": case_fingerprint, "error": error, "summary": summary,
-                                     "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
-
-
-def _start(directory: Path) -> None:
-    # a stale marker must never vouch for outputs that are about to be rewritten
-    directory.mkdir(parents=True, exist_ok=True)
-    os.utime(directory)  # the parent of a pool tells a case begun in this batch by it (interrupts)
-    for stale in (MARKER, ERROR_FILE):
-        (directory / stale).unlink(missing_ok=True)
-
-
 def run_sweep_case(case: SweepCase, out: str, write_outputs: bool = True) -> CaseOutcome:
-    """Run one sweep case in a worker and write its directory ``out/<case.name>``, marker last.
+    """Run one sweep case in a worker and write its directory ``out/<case.name>``, marker last
+    (:mod:`coupling.case_store`).
 
     The ``runner`` of :func:`coupling.study.run_cases`. ``case.outputs`` says what to write
     (``write_outputs=False`` keeps only lines.csv). Never raises for a failing run (it is recorded), only
     when the directory cannot be written.
     """
     from .outputs import PLOT_SERIES, write_run_outputs
-    from .run import RunDiverged, run_drivetrain, run_summary
     directory = Path(out) / case.name
-    _start(directory)
-    _write_text(directory / PARAMETERS_FILE, dump_config(case.params))
+    start_case(directory)
+    write_text(directory / PARAMETERS_FILE, dump_config(case.params))
     series = None if case.keep_series else PLOT_SERIES
-    try:
-        result = run_drivetrain(case.params, case.protocol)
+
+    def write(result, where: Path) -> None:
         if case.outputs == "full" and write_outputs:
-            write_run_outputs(result, directory, case.params, series=series)
-        else:
-            if case.outputs == "data":
-                result.save(directory / "run.npz", series=series)
-            result.lines_to_csv(directory / "lines.csv")
-        summary = run_summary(result)
-        summary["characteristic_frequencies_hz"] = result.metadata["characteristic_frequencies_hz"]
-        summary["protocol"] = result.metadata["protocol"]
-        outcome = CaseOutcome(case.name, True, summary, directory=str(directory))
-    except (ParameterError, RunDiverged) as error:
-        outcome = CaseOutcome(case.name, False, error=str(error), directory=str(directory))
-    except Exception as error:  # a sweep keeps going; the case says what broke
-        outcome = CaseOutcome(case.name, False, error=f"{type(error).__name__}: {error}\n{traceback.format_exc()}",
-                              directory=str(directory))
-    _finish(directory, case.name, dict(case.values), case.fingerprint, outcome.ok, outcome.error, outcome.summary)
+            write_run_outputs(result, where, case.params, series=series)
+            return
+        if case.outputs == "data":
+            result.save(where / "run.npz", series=series)
+        result.lines_to_csv(where / "lines.csv")
+
+    outcome = run_case(case.name, directory, case.params, case.protocol, write)
+    finish_case(directory, case.name, dict(case.values), case.fingerprint, outcome.ok, outcome.error,
+                outcome.summary)
     return outcome
-
-
-def read_case_marker(directory: str | os.PathLike) -> dict | None:
-    """A case directory's ``summary.json`` as a dict, or None if the case has not ended (or the file is
-    unreadable)."""
-    try:
-        return json.loads((Path(directory) / MARKER).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-
-
-# ------------------------------------------------------------------------------------------ results
-BASE_COLUMNS = ("case", "status", "error", "mean_speed_sun_rpm", "mean_speed_carrier_rpm", "mean_torque_Nm",
-                "wall_s")
-
-
-LINE_QUANTITIES = ("level_db", "above_floor_db", "resolved", "detected")
-
-
-def _line_quantity(line: dict, quantity: str):
-    """One line's value for a summary column; ``detected`` is recomputed for summaries written before it
-    was kept (a finished case kept by --resume)."""
-    if quantity == "detected" and "detected" not in line:
-        from .spectra import DETECTION_DB
-        return bool(line["above_floor_db"] >= DETECTION_DB)
-    if quantity == "resolved":
-        return bool(line.get("resolved", True))
-    return line[quantity]
-
-
-@dataclass
-class SweepResult:
-    """What a sweep left.
-
-    out : the output directory;  variations : what was varied
-    points : the grid points in grid order (values and the case or its build error)
-    outcomes : one :class:`~coupling.study.CaseOutcome` per point, same order (failed ones carry the error)
-    executed : names of the cases run by this call;  resumed : names kept from an earlier call (--resume)
-    """
-
-    out: Path
-    variations: list[Variation]
-    points: list[SweepPoint]
-    outcomes: list[CaseOutcome]
-    executed: list[str] = field(default_factory=list)
-    resumed: list[str] = field(default_factory=list)
-
-    @property
-    def failed(self) -> list[CaseOutcome]:
-        """The outcomes of the cases that failed (their ``error`` says why)."""
-        return [o for o in self.outcomes if not o.ok]
-
-    @property
-    def ok(self) -> bool:
-        """True when every case ran."""
-        return not self.failed
-
-    @property
-    def line_columns(self) -> list[str]:
-        """``SIGNAL:LINE:level_db``, ``SIGNAL:LINE:above_floor_db``, ``SIGNAL:LINE:resolved`` and
-        ``SIGNAL:LINE:detected`` (true/false: :func:`coupling.results.line_record`) of every line any case
-        found; a level with resolved false may belong to a neighbouring line."""
-        names: list[str] = []
-        for o in self.outcomes:
-            for line in o.summary.get("lines", []):
-                for quantity in LINE_QUANTITIES:
-                    column = f"{line['signal']}:{line['name']}:{quantity}"
-                    if column not in names:
-                        names.append(column)
-        return names
-
-    @property
-    def columns(self) -> list[str]:
-        """The summary table's columns: case, the varied names, status, error, mean speeds [rpm] and
-        torque [N·m], wall time [s], then the line columns (levels in dB)."""
-        return ["case", *(v.name for v in self.variations), *BASE_COLUMNS[1:], *self.run_columns, *self.line_columns]
-
-    @property
-    def run_columns(self) -> list[str]:
-        """The run summary's wind keys that some case has (a rotor drive: mean wind, rotor speed, λ, C_p) and
-        the speed spread [% of the mean sun speed]."""
-        from .run import WIND_SUMMARY_KEYS
-        return [k for k in WIND_SUMMARY_KEYS if any(k in o.summary for o in self.outcomes)]
-
-    @property
-    def rows(self) -> list[dict[str, Any]]:
-        """One dict per case (keys: :attr:`columns`; None where a failed case has no number)."""
-        line_columns = self.line_columns
-        table = []
-        for point, outcome in zip(self.points, self.outcomes):
-            s = outcome.summary
-            row: dict[str, Any] = {"case": point.name, **point.values, "status": outcome.status,
-                                   "error": outcome.error.strip().splitlines()[0] if outcome.error.strip() else "",
-                                   "mean_speed_sun_rpm": s.get("mean_speed_sun_rpm"),
-                                   "mean_speed_carrier_rpm": s.get("mean_speed_carrier_rpm"),
-                                   "mean_torque_Nm": s.get("mean_torque_Nm"), "wall_s": s.get("wall_s")}
-            row.update({k: s.get(k) for k in self.run_columns})
-            row.update(dict.fromkeys(line_columns))
-            for line in s.get("lines", []):
-                for quantity in LINE_QUANTITIES:
-                    row[f"{line['signal']}:{line['name']}:{quantity}"] = _line_quantity(line, quantity)
-            table.append(row)
-        return table
-
-    def column(self, name: str) -> list[Any]:
-        """One column of :attr:`rows` (e.g. ``"load"``, ``"torque:f_m:level_db"``), in grid order."""
-        if name not in self.columns:
-            raise KeyError(f"no column {name!r}; columns: {', '.join(self.columns)}")
-        return [row[name] for row in self.rows]
-
-    def csv_text(self) -> str:
-        """The summary table as CSV text (numbers at full precision, empty where there is none)."""
-        buffer = io.StringIO()
-        writer = csv.DictWriter(buffer, fieldnames=self.columns, lineterminator="\n")
-        writer.writeheader()
-        for row in self.rows:
-            writer.writerow({k: (repr(v) if isinstance(v, float) else str(v).lower() if isinstance(v, bool) else v)
-                             for k, v in row.items()})
-        return buffer.getvalue()
-
-    def to_csv(self, path: str | os.PathLike | None = None) -> Path:
-        """Write the summary table (atomically) to ``path`` (default ``out/summary.csv``)."""
-        return _write_text(Path(path) if path is not None else self.out / SUMMARY_CSV, self.csv_text())
-
-    def report(self) -> str:
-        """A few lines for a terminal: counts, and each failed case with the first line of its error."""
-        stopped = [o for o in self.outcomes if o.status in ("interrupted", "not_run")]
-        failed = [o for o in self.outcomes if o.status == "failed"]
-        counts = (f"{len(self.outcomes)} case(s): {len(self.outcomes) - len(self.failed)} ok, {len(failed)} "
-                  f"failed; {len(self.executed)} run now, {len(self.resumed)} kept from before (--resume)")
-        if stopped:
-            counts += (f"; interrupted: {sum(o.status == 'interrupted' for o in stopped)} case(s) stopped while "
-                       f"running, {sum(o.status == 'not_run' for o in stopped)} not started (--resume runs them)")
-        lines = [counts]
-        for o in failed:
-            first = o.error.strip().splitlines()[0] if o.error.strip() else "(no error text)"
-            lines.append(f"  FAILED {o.name}: {first}")
-        return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------------------ the sweep
@@ -558,13 +368,13 @@ def sweep(params: DrivetrainParameters, variations: VariationsLike, *, out: str 
         if overwrite:
             _remove_sweep(out)
             cases_dir.mkdir(parents=True, exist_ok=True)
-        _write_json(out / MANIFEST, manifest)
+        write_json(out / MANIFEST, manifest)
         outcomes: dict[str, CaseOutcome] = dict(kept)
         for point in points:
             if point.case is None:
                 directory = cases_dir / point.name
-                _start(directory)
-                _finish(directory, point.name, point.values, "", False, point.error, {})
+                start_case(directory)
+                finish_case(directory, point.name, point.values, "", False, point.error, {})
                 outcomes[point.name] = CaseOutcome(point.name, False, error=point.error, directory=str(directory))
         interrupted: BatchInterrupted | None = None
         try:
@@ -581,7 +391,7 @@ def sweep(params: DrivetrainParameters, variations: VariationsLike, *, out: str 
             outcome.directory = str(cases_dir / outcome.name)
         if outcome.status == "interrupted":  # the worker is gone: its case says so (--resume reruns it)
             case = by_case[outcome.name]
-            _finish(Path(outcome.directory), case.name, dict(case.values), case.fingerprint, False, outcome.error,
+            finish_case(Path(outcome.directory), case.name, dict(case.values), case.fingerprint, False, outcome.error,
                     {}, status="interrupted")
         outcomes[outcome.name] = outcome
     result = SweepResult(out, checked, points, [outcomes[p.name] for p in points],
@@ -643,8 +453,8 @@ def _differences(old: dict, new: dict) -> list[str]:
         changed = [l for l in difflib.unified_diff(before, now, lineterm="", n=0)
                    if l[:1] in "+-" and not l.startswith(("+++", "---"))]
         found.append("the base parameters (" + "; ".join(changed[:4]) + ")")
-    old_protocol = json.loads(json.dumps(old.get("protocol", {}), default=_json_default))
-    new_protocol = json.loads(json.dumps(new["protocol"], default=_json_default))
+    old_protocol = json.loads(json.dumps(old.get("protocol", {}), default=json_default))
+    new_protocol = json.loads(json.dumps(new["protocol"], default=json_default))
     for key in sorted(set(old_protocol) | set(new_protocol)):
         if old_protocol.get(key) != new_protocol.get(key):
             found.append(f"protocol {key} {old_protocol.get(key)!r} -> {new_protocol.get(key)!r}")
