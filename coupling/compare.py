@@ -101,16 +101,18 @@ def drive_train_signature(params) -> dict[str, object]:
     """What makes two runs the same drive train for a comparison: per stage its type, teeth and number of
     planets (they set every line's frequency), and the generator's pole pairs and rated power. Mesh settings,
     transmission error, material, faults and fidelity may differ: those are what a comparison looks at."""
-    gearbox = params.gearbox
-    stages = getattr(gearbox, "stages", None) or (gearbox,)
+    from mbs_models.gearbox import as_chain, model_of
     signature: dict[str, object] = {}
-    for k, stage in enumerate(stages, start=1):
-        inner = getattr(stage, "gearbox", stage)
-        gears = {name: getattr(inner, name).teeth for name in ("sun", "planet", "ring", "pinion", "wheel")
-                 if hasattr(inner, name)}
-        planets = len(getattr(inner, "planet_angles", ()) or ())
-        signature[f"stage {k}"] = ", ".join(f"Z_{n} = {z}" for n, z in gears.items()) + (
-            f", {planets} planets" if planets else "")
+    for k, stage in enumerate(as_chain(params.gearbox).stages, start=1):
+        model = model_of(stage)  # the stage's gears and their families from its own protocol
+        teeth: dict[str, int] = {}
+        count: dict[str, int] = {}
+        for gear, z in model.gear_teeth().items():
+            family = model.gear_family(gear)
+            teeth.setdefault(family, z)
+            count[family] = count.get(family, 0) + 1
+        signature[f"stage {k}"] = ", ".join(f"Z_{n} = {z}" for n, z in teeth.items()) + "".join(
+            f", {c} {n}s" for n, c in count.items() if c > 1)
     signature["generator"] = (f"{params.generator.pole_pairs} pole pairs, "
                               f"{params.generator.rated_power / 1e3:g} kW")
     return signature

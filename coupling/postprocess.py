@@ -209,11 +209,12 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
     higher: dict[str, float] = {}
     if protocol.current_order > 1:  # eq. (36) beyond first order, of each planetary stage's base lines
         for k, (model, speeds) in enumerate(zip(models, measured), start=1):
-            if hasattr(model, "frequencies"):
+            freqs = model.frequencies(speeds)  # None for a stage without eq. (25)'s set (a parallel pair)
+            if freqs is not None:
                 prefix = stage_prefix(chain, k)
-                first_order = current_line_frequencies(model.frequencies(speeds), grid.frequency, 1, prefix)
+                first_order = current_line_frequencies(freqs, grid.frequency, 1, prefix)
                 higher.update({name: f for name, f in current_line_frequencies(
-                    model.frequencies(speeds), grid.frequency, protocol.current_order, prefix).items()
+                    freqs, grid.frequency, protocol.current_order, prefix).items()
                     if name not in first_order})
     if fed:
         higher = {**higher, **circuit_current}
@@ -241,7 +242,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         metadata["start"] = {"speed_sun_rpm": items.start.speed * RPM, "torque_Nm": items.start.torque,
                              "carrier_torque_Nm": items.input_torque}
         metadata["mean_speed_rpm"] = {name: measured[0][name] * RPM for name in models[0].member_names(gearbox.stages[0])}
-        freqs = models[0].frequencies(measured[0]) if hasattr(models[0], "frequencies") else None
+        freqs = models[0].frequencies(measured[0])
         metadata["characteristic_frequencies_hz"] = (asdict(freqs) if freqs is not None else
                                                      {sp.name: sp.frequency_hz for sp in specs})
         metadata.update(meta)

@@ -16,7 +16,8 @@ A stage's parameters give ``model()``, the object that answers for its type (one
 
 * ``ratio``, ``kinematic_ratio``: ω_out/ω_in from the teeth and at zero deflection (base radii);
 * ``static_state(input_speed, input_torque)``, ``rigid_speeds(input_speed)``, ``mesh_frequency(input_speed)``,
-  ``describe(state)``, ``check_time_step(step, input_speed, waveform)``;
+  ``describe(state)``, ``check_time_step(step, input_speed, waveform)``, ``frequencies(speeds)`` (eq. (25)'s set,
+  or None), ``scaled_mesh_stiffness(factor)`` (the stage with its meshes stiffer: the step rule's excitation);
 * ``add_to(mbs, ground, input_node, input_speed, input_torque, fidelity, output_extra_inertia, modifiers,
   **options)`` → the stage's items; ``ports(items)`` → (input node, input marker, output node, output
   marker); ``end_columns()``, ``member_names(items)``, ``reference_speed(items, end)``,
@@ -27,7 +28,8 @@ A stage's parameters give ``model()``, the object that answers for its type (one
   ``stiffness_jump(mbs, items)`` (the diagnosis of a failed step);
 * how faults apply to it: see :mod:`mbs_models.faults` (``fault_targets``).
 
-The linearisation is the whole chain's (:func:`chain_modes`). Power is conserved in the static state:
+The linearisation is the whole chain's (:func:`linearised_chain`, for :func:`chain_modes` and the step rule of
+:mod:`mbs_models.step_accuracy`). Power is conserved in the static state:
 T_out = T_in / kinematic_ratio. Speeds and angles of every member are positive in that member's own
 direction of rotation.
 """

@@ -57,12 +57,7 @@ def absolute_angle_newton_tolerance(law, largest_angle: float, floor_tolerance: 
     1e-3 for 11 s of that example, where 1e-3 and 1e-4 gave the same line table within 3e-5 dB (0.2 s +
     1 s; two Newton iterations per step either way: the second lands on the floor).
     """
-    if hasattr(law, "rb_sun"):  # a planetary stage's StageMeshLaw: 2N meshes
-        meshes, stiffness = 2 * law.number_of_planets, max(law.mean_stiffness_sp, law.mean_stiffness_rp)
-        lever = law.rb_sun + law.rb_planet
-    else:  # a parallel stage's ParallelMeshLaw: one mesh of the pinion's and the wheel's base radii
-        meshes, stiffness, lever = 1, law.mean_stiffness, law.rb_1 + law.rb_2
-    floor = math.sqrt(meshes) * stiffness * lever * abs(largest_angle) * DOUBLE_SPACING
+    floor = law.rounding_floor_per_rad() * abs(largest_angle)  # the stage's law knows its meshes
     return max(floor_tolerance, ROUNDING_FLOOR_MARGIN * floor)
 
 
@@ -190,6 +185,12 @@ class StageMeshLaw:
     @property
     def mean_stiffness_sp(self) -> float:
         return self.meshes_sp[0].mean_stiffness
+
+    def rounding_floor_per_rad(self) -> float:
+        """How the rounding of absolute angles shows in the mesh forces [N per rad of angle]:
+        √(2N) k̄ (rb_s + rb_p) 2⁻⁵² (2N meshes; :func:`absolute_angle_newton_tolerance`)."""
+        return (math.sqrt(2 * self.number_of_planets) * max(self.mean_stiffness_sp, self.mean_stiffness_rp)
+                * (self.rb_sun + self.rb_planet) * DOUBLE_SPACING)
 
     @property
     def mean_stiffness_rp(self) -> float:

@@ -423,6 +423,11 @@ class ParallelMeshLaw:
         """k̄ = ε K_min [N/m] (the healthy law's mean)."""
         return self.mesh.mean_stiffness
 
+    def rounding_floor_per_rad(self) -> float:
+        """How the rounding of absolute angles shows in the mesh force [N per rad of angle]: one mesh,
+        k̄ (rb_1 + rb_2) 2⁻⁵² (:func:`mbs_models.kinematics.absolute_angle_newton_tolerance`)."""
+        return self.mean_stiffness * (self.rb_1 + self.rb_2) * 2.0 ** -52
+
     @property
     def damping(self) -> float:
         return self.mesh.damping

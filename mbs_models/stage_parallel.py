@@ -38,6 +38,10 @@ class ParallelModel:
     def mesh_settings(self):
         return self.stage.mesh
 
+    def frequencies(self, speeds: dict[str, float]) -> None:
+        """A pair has no eq. (25) set of characteristic frequencies (its lines are :meth:`lines`): None."""
+        return None
+
     def scaled_mesh_stiffness(self, factor: float) -> _par.ParallelStageParameters:
         """The stage with its single-pair stiffness K_min [N/m] (and so every mesh stiffness) times ``factor``
         (the linearised excitation of :mod:`mbs_models.step_accuracy`)."""
