@@ -38,7 +38,7 @@ class RunProtocol:
         full-load case (3 f_m; the other lines within 0.04 dB; README)
     step_rule : 'accuracy' (default): the run divides ``step`` by the smallest whole number n (1 to 8) for which
         the predicted line error of the linearised gear train (mbs_models.step_accuracy: the generalized-α
-        response against the exact one, at each declared line) is at most 0.1 dB; the paper's stage keeps
+        response against the exact one, at each declared line) is at most 0.1 dB (none: 8, with a warning); the paper's stage keeps
         4e-5 s, the GRC gearbox, whose helical pair mode lies near its 3 f_m, takes half of it. Dividing
         keeps every rate the step must divide (the output sampling, a converter's control period). The
         choice is in the result's metadata (``step_choice``). 'fixed': ``step`` as given (the rk44 solver

@@ -22,12 +22,13 @@ from __future__ import annotations
 import cmath
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
-from .validation import ParameterError, quantity, require_positive
+from .validation import ParameterError, PlausibilityWarning, quantity, require_positive
 
 # The largest predicted line error [dB] a chosen step may have: half the 0.2 dB a line table may differ from
 # h = 1e-5 s, because the measured errors were up to 2.3 times the linear prediction (module text).
@@ -145,6 +146,7 @@ class StepChoice:
     largest_step_errors_db: dict[str, float]
     limit_db: float
     spectral_radius: float
+    within_limit: bool = True
 
     @property
     def worst_line(self) -> tuple[str, float]:
@@ -157,10 +159,14 @@ class StepChoice:
     def as_dict(self) -> dict:
         name, error = self.worst_line
         return {"step_s": self.step, "largest_step_s": self.largest_step, "divisor": self.divisor,
-                "limit_db": self.limit_db, "spectral_radius": self.spectral_radius,
+                "limit_db": self.limit_db, "within_limit": self.within_limit, "spectral_radius": self.spectral_radius,
                 "worst_line": name, "worst_predicted_error_db": error,
                 "predicted_error_db": dict(self.errors_db),
                 "predicted_error_at_largest_step_db": dict(self.largest_step_errors_db)}
+
+
+class StepAccuracyWarning(PlausibilityWarning):
+    """Even the finest step the rule tries leaves a predicted line error above its limit (a mode on a line)."""
 
 
 def choose_step(model: LinearGearTrain, lines: Sequence[tuple[str, float, int | None]], largest_step: float,
@@ -168,8 +174,9 @@ def choose_step(model: LinearGearTrain, lines: Sequence[tuple[str, float, int | 
                 max_divisor: int = MAX_STEP_DIVISOR) -> StepChoice:
     """The largest step h = ``largest_step``/n [s], n = 1 … ``max_divisor``, whose predicted error
     (:meth:`LinearGearTrain.line_error_db`) on every line (name, frequency [Hz], its stage: 0-based or None) is
-    at most ``limit_db`` [dB].
-    Refuses (ParameterError on ``step``) when even the smallest divisor's step is above the limit."""
+    at most ``limit_db`` [dB]. When no n reaches the limit (a lightly damped mode on a line, e.g. in a sweep
+    through a resonance), the finest step is taken and a :class:`StepAccuracyWarning` names the line, its
+    predicted error and the modes; ``within_limit`` of the choice is then False."""
     h_max = require_positive("step", largest_step, "s")
     require_positive("limit_db", limit_db, "dB")
 
@@ -183,8 +190,10 @@ def choose_step(model: LinearGearTrain, lines: Sequence[tuple[str, float, int | 
         if all(abs(e) <= limit_db for e in found.values()):
             return StepChoice(h_max / n, h_max, n, found, first, limit_db, spectral_radius)
     name = max(found, key=lambda k: abs(found[k]))
-    raise ParameterError("step", quantity(h_max, "s"),
-                         f"even {h_max / max_divisor:.3g} s (1/{max_divisor} of it) leaves a predicted error of "
-                         f"{found[name]:+.2f} dB on the line {name} (limit {limit_db:g} dB; a mode lies near it: "
-                         f"natural frequencies {', '.join(f'{f:.0f}' for f in model.natural_frequencies_hz if f > 0)} "
-                         f"Hz); give a smaller step")
+    modes = ", ".join(f"{f:.0f}" for f in model.natural_frequencies_hz if f > 0)
+    warnings.warn(StepAccuracyWarning(
+        f"step = {quantity(h_max / max_divisor, 's')} (1/{max_divisor} of {quantity(h_max, 's')}) still leaves a "
+        f"predicted error of {found[name]:+.2f} dB on the line {name} (limit {limit_db:g} dB): a mode lies on it "
+        f"(natural frequencies {modes} Hz); give a smaller --step for that line to be right"), stacklevel=2)
+    return StepChoice(h_max / max_divisor, h_max, max_divisor, found, first, limit_db, spectral_radius,
+                      within_limit=False)

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from mbs_models.step_accuracy import (PREDICTED_ERROR_LIMIT_DB, LinearGearTrain, choose_step,
+from mbs_models.step_accuracy import (PREDICTED_ERROR_LIMIT_DB, LinearGearTrain, StepAccuracyWarning, choose_step,
                                       generalized_alpha_factors, linear_gear_train)
 from mbs_models.validation import ParameterError
 
@@ -79,8 +79,10 @@ def test_bad_input_is_refused():
                             (np.ones(1),), (3800.0,))
     with pytest.raises(ParameterError, match="step"):
         choose_step(model, [("3f_m", 2070.0, 0)], -4e-5, 0.3)
-    with pytest.raises(ParameterError, match="step.*predicted error"):  # no divisor reaches a tiny limit
-        choose_step(model, [("3f_m", 2070.0, 0)], 4e-5, 0.3, limit_db=1e-9)
+    # no divisor reaches a tiny limit: the finest step, said
+    with pytest.warns(StepAccuracyWarning, match="predicted error.*3f_m.*3800 Hz"):
+        choice = choose_step(model, [("3f_m", 2070.0, 0)], 4e-5, 0.3, limit_db=1e-9)
+    assert choice.divisor == 8 and not choice.within_limit and choice.as_dict()["within_limit"] is False
 
 
 def test_a_single_mode_model_divides_the_step_as_its_closed_form_says():
