@@ -119,8 +119,8 @@ class _Function:
         if not isinstance(e.value, ast.Name):
             raise Unsupported("subscript of an expression")
         name, s = e.value.id, e.slice
-        if name in self.tables:
-            return f"T_{name}[{self.index(s)}]"
+        if name in self.tables:  # a table index from a state: kept inside the table even if the state is not finite
+            return f"T_{name}[table_index({self.expr(s)}, {self.tables[name]})]"
         if name not in self.arrays:
             raise Unsupported(f"subscript of {name}")
         k = self.arrays[name]
@@ -236,7 +236,11 @@ def translate(source: str, arity: dict) -> tuple[str, dict[str, int | None]]:
     :class:`Unsupported` for anything outside the generated subset."""
     tree = ast.parse(source)
     tables: dict[str, int] = {}
-    lines = []
+    # the index of a table entry: the truncated float, kept within the table (a non-finite or diverged state
+    # reads an end entry, never memory outside it; for every index the text can give it is the text's)
+    lines = ["static inline Py_ssize_t table_index(double x, Py_ssize_t n)",
+             "{", "    if (!(x >= 0.0)) return 0;", "    if (x >= (double)(n - 1)) return n - 1;",
+             "    return (Py_ssize_t)x;", "}", ""]
     defs = {}
     for node in tree.body:
         if isinstance(node, (ast.Import, ast.ImportFrom)) or (isinstance(node, ast.Expr)
@@ -675,7 +679,7 @@ def _compile(path: str, c_source: str) -> None:
 
 
 # a change of the translation that the kernel text and the wrapper's text do not show asks for a new number
-TRANSLATION_VERSION = 1
+TRANSLATION_VERSION = 2
 
 
 def _module_name(source: str, wrapper: str, shape) -> str:

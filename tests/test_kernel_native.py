@@ -85,6 +85,18 @@ def _states(kern, seed):
         yield q.tolist(), v.tolist()
 
 
+def test_a_diverged_state_reads_inside_the_tables():
+    """A non-finite or far-off state (a diverging run, before the watchdog sees it) gives non-finite forces,
+    never a read outside a fault's tables (which the truncated index would make)."""
+    kern = _kernels("faults")
+    (fn, jn, _), _ = _pair(kern)
+    size = kern.layout["size"]
+    for bad in (float("nan"), float("inf"), 1e300, -1e300):
+        q, v = [bad] * size, [bad] * size
+        assert len(fn(None, 0.5, 0, q, v)) == size
+        jn(None, 0.5, 0, q, v, 1.0, 1.0)
+
+
 @pytest.mark.parametrize("case", ["faults", "own rotor", "planar", "machine alone"])
 def test_native_functions_equal_the_generated_text_to_the_bit(case):
     kern = _kernels(case)
