@@ -3,9 +3,11 @@
 One post-processor for every gearbox (a chain of stages; the paper's single stage is a chain of one). It asks
 each element for its part: every stage for its series, mean speeds and lines
 (:mod:`mbs_models.gearbox`'s stage protocol), every fault for its lines (:mod:`mbs_models.faults`), the drive
-for its lines and record. The generator's currents and T_em come from the recorded fluxes and rotor angle by
-the same numpy functions the user functions use (:mod:`electrical.machine`), then everything is low-pass
-filtered and decimated to the output rate so nothing above its Nyquist frequency folds back into the spectra.
+for its lines and record. The generator's currents and T_em come from the recorded fluxes and rotor angle: by
+the run kernel's own lines compiled over every sample when the run's kernels were compiled
+(:func:`electrical.machine_kernel.compiled_machine_series`), else by :mod:`electrical.machine`'s numpy forms
+(the same to rounding); then everything is low-pass filtered and decimated to the output rate so nothing
+above its Nyquist frequency folds back into the spectra.
 """
 from __future__ import annotations
 
