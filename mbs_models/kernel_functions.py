@@ -131,6 +131,11 @@ def exudyn_pair_functions(kernels: PairKernels, container=None) -> tuple[Callabl
     import numpy as np
     force, jacobian, extra = kernels.force, kernels.jacobian, kernels.arguments
     matrix = np.zeros((kernels.size, kernels.size))
+    if kernels.backend == "numba":  # compiled kernels: the same two functions as C builtins, if available
+        from . import kernel_native
+        native = kernel_native.pair_user_functions(kernels, matrix, container)
+        if native is not None:
+            return native
 
     def force_function(mbs, t, item, q, q_t):
         return force(t, *q, *q_t, *extra)

@@ -750,25 +750,33 @@ def load_module(cache: str, name: str, c_source: Callable[[], str]):
     return module
 
 
-def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable, period: int, container
+def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | None, period: int, container
                              ) -> tuple[Callable, Callable] | None:
     """(forceUserFunction, jacobianUserFunction) of the flux form's connector as C builtins, from the text of
     ``kernels`` (a :class:`mbs_models.kernel_functions.FluxFormKernels`), bound to the 1-D float64 ``arrays``
     after the runtime floats (the rotor voltages [V], the trapezoidal flux state), the Jacobian array
     ``matrix`` (size × size, filled at every Jacobian call and handed over in ``container``, an
     ``exudyn.MatrixContainer``, or returned itself when ``container`` is None) and the watchdog
-    ``watch(mbs, t)``, called every ``period`` Jacobian calls (it raises to stop the solver). The same
-    arithmetic as :func:`mbs_models.kernel_functions.exudyn_flux_form_functions`' Python functions, to the bit.
-    None when this path is off or unavailable (:func:`load_module`)."""
-    from . import kernel_cache
-    size = kernels.layout["size"]
-    name = _module_name(kernels.source, _WRAPPER, (size, len(kernels.arguments), len(arrays)))
+    ``watch(mbs, t)``, called every ``period`` Jacobian calls (it raises to stop the solver; None: none). The
+    same arithmetic as :func:`mbs_models.kernel_functions.exudyn_flux_form_functions`' Python functions, to the
+    bit. None when this path is off or unavailable (:func:`load_module`)."""
+    return _user_functions(kernels.source, kernels.layout["size"], kernels.arguments, arrays, matrix, watch,
+                           period, container)
 
-    def c_source():
-        return flux_form_c_source(kernels.source, size, len(kernels.arguments), len(arrays))
-    module = load_module(kernel_cache.cache_directory(), name, c_source)
+
+def pair_user_functions(kernels, matrix, container) -> tuple[Callable, Callable] | None:
+    """The same for a parallel pair's kernels (:class:`mbs_models.kernel_functions.PairKernels`, no arrays,
+    no watchdog): :func:`mbs_models.kernel_functions.exudyn_pair_functions`' two functions as C builtins."""
+    return _user_functions(kernels.source, kernels.size, kernels.arguments, (), matrix, None, 1, container)
+
+
+def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, watch, period: int, container):
+    from . import kernel_cache
+    name = _module_name(source, _WRAPPER, (size, len(arguments), len(arrays)))
+    module = load_module(kernel_cache.cache_directory(), name,
+                         lambda: flux_form_c_source(source, size, len(arguments), len(arrays)))
     if module is None:
         return None
     fill = container.SetWithDenseMatrix if container is not None else None
-    return module.user_functions(tuple(float(a) for a in kernels.arguments), tuple(arrays), matrix, watch,
-                                 int(period), fill, container)
+    return module.user_functions(tuple(float(a) for a in arguments), tuple(arrays), matrix,
+                                 watch if watch is not None else None, int(period), fill, container)

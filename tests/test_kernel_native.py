@@ -281,3 +281,35 @@ def test_a_returned_force_tuple_that_is_still_held_never_changes():
     third = fn(None, 2e-4, 0, *next(states))
     fourth_values = list(fn(None, 3e-4, 0, *next(states)))  # third still held: a new tuple, third unchanged
     assert list(third) != held and fourth_values != list(third)
+
+
+@pytest.mark.parametrize("fidelity", ["torsional", "planar"])
+def test_native_pair_functions_equal_the_generated_text_to_the_bit(fidelity):
+    """A GRC parallel pair's kernels (with a cracked pinion tooth's stiffness pulse and a TE pulse) as C builtins
+    (kernel_native.pair_user_functions) against exudyn_pair_functions' Python functions on the same text."""
+    import pathlib
+
+    from coupling.config import load_config
+    from mbs_models.kernel_functions import exudyn_pair_functions
+    from mbs_models.mesh_law import PulseShape, StiffnessPulse, TransmissionErrorPulse
+    from mbs_models.parallel import resolve_parallel_law
+    stage = load_config(pathlib.Path(__file__).parent.parent / "examples" / "grc_750kw.toml").gearbox.stages[1]
+    law = resolve_parallel_law(stage)
+    k = law.mean_stiffness
+    law = law.with_modifiers(StiffnessPulse(float(law.teeth_pinion), 3.0, 1.4, PulseShape(height=0.3 * k, edge=0.05)),
+                             TransmissionErrorPulse(float(law.teeth_pinion), 5.0, 1.2, PulseShape(height=2e-6, edge=0.1)))
+    ref = (0.0, 0.0) if fidelity == "planar" else (12.0, 12.0 * law.rb_1 / law.rb_2)
+    kern = K.compile_parallel(dict(law.description(), fidelity=fidelity, reference_speeds=list(ref)), "python")
+    fp, jp = exudyn_pair_functions(kern)
+    fn, jn = kernel_native.pair_user_functions(kern, np.zeros((kern.size,) * 2), None)
+    assert type(fn).__name__ == "builtin_function_or_method"
+    rng = np.random.default_rng(9)
+    for trial in range(50):
+        q, v = rng.uniform(-2e-6, 2e-6, kern.size), rng.uniform(-1e-3, 1e-3, kern.size)
+        if fidelity == "planar":
+            q[2] = rng.uniform(-3, 3)
+            q[5] = q[2] * law.rb_1 / law.rb_2 + rng.uniform(-1e-5, 1e-5)
+        t = float(rng.uniform(0.0, 2.0))
+        assert fn(None, t, 0, q.tolist(), v.tolist()) == fp(None, t, 0, q.tolist(), v.tolist())
+        ma = jn(None, t, 0, q.tolist(), v.tolist(), 0.4, 2.0)
+        assert np.array_equal(ma, jp(None, t, 0, q.tolist(), v.tolist(), 0.4, 2.0)) and np.abs(ma).max() > 0.0
