@@ -127,7 +127,7 @@ class PairKernels:
 def exudyn_pair_functions(kernels: PairKernels, container=None) -> tuple[Callable, Callable]:
     """(forceUserFunction, jacobianUserFunction) of a parallel pair's ObjectGenericODE2: the kernels on Exudyn's
     lists, the Jacobian filled into one reused array and returned in ``container`` (an exudyn.MatrixContainer)
-    or as the array."""
+    or as the array (compiled kernels: as C builtins where available, :mod:`mbs_models.kernel_native`)."""
     import numpy as np
     force, jacobian, extra = kernels.force, kernels.jacobian, kernels.arguments
     matrix = np.zeros((kernels.size, kernels.size))
@@ -174,7 +174,11 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
         is needed;
     ``container`` : an ``exudyn.MatrixContainer`` to return the Jacobian in (filled from one reused array
         by the kernel, handed over without converting a numpy array or a list), or None to return the array;
-    ``state`` : the kernels' state array when they were generated with ``trapezoid`` (mbs_models.flux_trapezoid)."""
+    ``state`` : the kernels' state array when they were generated with ``trapezoid`` (mbs_models.flux_trapezoid).
+
+    With compiled kernels (backend 'numba') the two functions are C builtins made from the same kernel text
+    (:mod:`mbs_models.kernel_native`; the same results to the bit, no Python frame a call) where that path is
+    available, else the Python functions below around the compiled kernels."""
     force, jacobian = kernels.force, kernels.jacobian
     size = kernels.layout["size"]
     import numpy as np
