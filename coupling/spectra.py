@@ -130,16 +130,23 @@ def find_line(spectrum: Spectrum, predicted_hz: float, search_hz: float = 0.3,
     local noise floor [dB]). The floor is the median level in ``predicted ± floor_band_hz`` outside
     ``± exclude_hz`` of the prediction."""
     f = spectrum.frequency
-    levels = spectrum.level_db
     # a short record has bins wider than the window: look at least one bin either side
-    near = np.flatnonzero(np.abs(f - predicted_hz) <= max(search_hz, spectrum.resolution))
-    if near.size == 0:
-        raise ParameterError("predicted_hz", predicted_hz,
-                             f"outside the spectrum (0 to {f[-1]:.1f} Hz) or between bins; widen search_hz")
-    k = near[np.argmax(levels[near])]
+    search_hz = max(search_hz, spectrum.resolution)
     # a short record's bins can be wider than the band: keep at least 2 bins excluded and 10 bins of band
     exclude_hz = max(exclude_hz, 2.0 * spectrum.resolution)
     floor_band_hz = max(floor_band_hz, exclude_hz + 10.0 * spectrum.resolution)
+    # only the bins within reach (the frequencies ascend): the same bins, levels and floor as over the whole
+    # spectrum, without its 20 log10 and two distance passes at every line (0.03 s a run's line table)
+    reach = max(search_hz, floor_band_hz)
+    lo = max(int(np.searchsorted(f, predicted_hz - reach, side="left")) - 1, 0)
+    hi = min(int(np.searchsorted(f, predicted_hz + reach, side="right")) + 1, f.size)
+    f, levels = f[lo:hi], Spectrum(f[lo:hi], spectrum.amplitude[lo:hi], spectrum.reference, spectrum.window).level_db
+    near = np.flatnonzero(np.abs(f - predicted_hz) <= search_hz)
+    if near.size == 0:
+        raise ParameterError("predicted_hz", predicted_hz,
+                             f"outside the spectrum (0 to {spectrum.frequency[-1]:.1f} Hz) or between bins; "
+                             "widen search_hz")
+    k = near[np.argmax(levels[near])]
     band = (np.abs(f - predicted_hz) <= floor_band_hz) & (np.abs(f - predicted_hz) > exclude_hz)
     floor = median(levels[band]) if band.any() else float("nan")
     return float(f[k]), float(levels[k]), float(levels[k] - floor)

@@ -55,3 +55,26 @@ def test_recorded_coordinates_are_the_stacked_columns_plus_the_reference_motion(
     assert np.array_equal(q, plain_q + np.asarray(ref)[None, :] * t[:, None])
     assert np.array_equal(w, plain_w + np.asarray(ref)[None, :])
     assert np.array_equal(items.extra["_deviations"][0], plain_q) and np.array_equal(tt, t)
+
+
+def test_find_line_on_the_bins_within_reach_is_the_whole_spectrums():
+    """find_line looks only at the bins within its search and floor bands: the same bin, level and floor as the
+    same search over the whole spectrum (written out here), for lines inside, near the ends and off the grid."""
+    from coupling.spectra import Spectrum, amplitude_spectrum, find_line
+    rng = np.random.default_rng(3)
+    rate, n = 2000.0, 20000
+    t = np.arange(n) / rate
+    x = 0.01 * rng.standard_normal(n) + np.sin(2 * np.pi * 123.4 * t) + 0.1 * np.sin(2 * np.pi * 2.3 * t)
+    spectrum = amplitude_spectrum(x, rate)
+    f, levels = spectrum.frequency, spectrum.level_db
+    for predicted in (123.4, 123.47, 2.3, 0.05, 999.9, 500.0):
+        got = find_line(spectrum, predicted)
+        search = max(0.3, spectrum.resolution)
+        near = np.flatnonzero(np.abs(f - predicted) <= search)
+        k = near[np.argmax(levels[near])]
+        exclude = max(1.0, 2.0 * spectrum.resolution)
+        band = (np.abs(f - predicted) <= max(5.0, exclude + 10 * spectrum.resolution)) & (np.abs(f - predicted) > exclude)
+        assert got == (float(f[k]), float(levels[k]), float(levels[k] - np.median(levels[band])))
+    with pytest.raises(Exception, match="outside the spectrum"):
+        find_line(spectrum, 5000.0)
+    assert isinstance(spectrum, Spectrum)
