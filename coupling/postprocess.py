@@ -39,7 +39,20 @@ RPM = 30.0 / math.pi
 
 
 def _version(package: str) -> str:
-    """A package's installed version without importing it (scipy's import alone costs 0.1-0.6 s)."""
+    """A package's installed version without importing it (scipy's import alone costs 0.1-0.6 s): from the name
+    of its ``<name>-<version>.dist-info`` directory on sys.path (what importlib.metadata finds first, without
+    its parse of the METADATA file, 0.01 s), else importlib.metadata's answer."""
+    import os
+    import sys
+    prefix = package.replace("-", "_").lower() + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for name in names:
+            if name.endswith(".dist-info") and name.lower().startswith(prefix):
+                return name[len(prefix):-len(".dist-info")]
     from importlib.metadata import PackageNotFoundError, version
     try:
         return version(package)

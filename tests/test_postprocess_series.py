@@ -78,3 +78,12 @@ def test_find_line_on_the_bins_within_reach_is_the_whole_spectrums():
     with pytest.raises(Exception, match="outside the spectrum"):
         find_line(spectrum, 5000.0)
     assert isinstance(spectrum, Spectrum)
+
+
+def test_provenance_versions_are_importlib_metadatas():
+    from importlib.metadata import version
+
+    from coupling.postprocess import _version
+    for package in ("numpy", "scipy", "exudyn"):
+        assert _version(package) == version(package)
+    assert _version("no-such-package-gearsig") == "not installed"
