@@ -3,6 +3,7 @@
     python benchmarks/run.py                 # full case: 1 s settle + 10 s record (a few minutes in all)
     python benchmarks/run.py --quick         # a short check of everything
     python benchmarks/run.py --profiles fast --no-tables --no-fault
+    python benchmarks/run.py --profiles fast --no-tables --no-fault --pairs 5   # + 5 interleaved pairs vs RK4
     python benchmarks/run.py --fault tooth_crack:gear=sun,tooth=0,stiffness_loss=0.3 --profiles fast --no-tables
 
 Prints, per Exudyn run ('reference': the readable profile; 'fast-readable': the fast profile with the readable
@@ -481,6 +482,9 @@ def main() -> int:
     parser.add_argument("--compiled-step", type=float, default=COMPILED_STEP,
                         help=f"step of the compiled RK4 reference [s] (default {COMPILED_STEP:g})")
     parser.add_argument("--no-compiled", action="store_true", help="skip the compiled RK4 reference")
+    parser.add_argument("--pairs", type=int, default=0, metavar="N",
+                        help="also N interleaved whole-process pairs of the default and the compiled RK4, "
+                             "with each pair's ratio and their median (the figure to quote on a shared machine)")
     parser.add_argument("--no-fault", action="store_true", help="skip the tooth-fault runs")
     parser.add_argument("--scipy", action="store_true", help="also the scipy solve_ivp comparison (minutes)")
     parser.add_argument("--compare-settle", type=float, default=None,
@@ -596,6 +600,8 @@ def compiled_comparison(args, cases, figures) -> int:
                   f"({'PASS' if ratio <= 1.0 else 'FAIL'}: limit 1.0, goal 0.8); line tables within {worst:.2f} dB")
             figures[f"compiled_ratio_{label}_{name}"] = ratio
             figures[f"compiled_lines_db_{label}_{name}"] = worst
+    if fast is not None and args.pairs > 0:
+        status |= compiled_pairs(args, figures)
     if fast is not None and "fast tooth fault" in cases:
         ratio = cases["fast tooth fault"]["process_wall_s"] / fast["process_wall_s"]
         print(f"  tooth fault / healthy (Exudyn fast, whole process): {ratio:.2f} ({'PASS' if ratio <= 1.3 else 'FAIL'}: "
@@ -603,6 +609,37 @@ def compiled_comparison(args, cases, figures) -> int:
         figures["fault_ratio"] = ratio
     figures["compiled"] = compiled
     return status
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def compiled_pairs(args, figures) -> int:
+    """``--pairs N``: the default's full case and the compiled RK4, each a whole process, in turn N times; the
+    ratio of each pair (wall, and user + system CPU, which another job on the machine moves less), their
+    median and spread. On a shared machine one pair can land on a busy moment and the other not: the median
+    of interleaved pairs is the figure to quote."""
+    import statistics
+    h, step = args.compiled_step, args.step or DEFAULT_STEPS["fast"]
+    walls, cpus = [], []
+    for _ in range(args.pairs):
+        cpu = _children_cpu_s()
+        a = exudyn_case(protocol_dict(args.settle, args.record, step, "fast"))
+        a_cpu, cpu = _children_cpu_s() - cpu, _children_cpu_s()
+        b = compiled_case(args.settle, args.record, h)
+        b_cpu = _children_cpu_s() - cpu
+        walls.append(a["process_wall_s"] / b["process_wall_s"])
+        cpus.append(a_cpu / b_cpu)
+        print(f"    pair {len(walls)}: Exudyn fast {a['process_wall_s']:.2f} s ({a_cpu:.2f} s CPU), compiled "
+              f"{b['process_wall_s']:.2f} s ({b_cpu:.2f} s CPU): {walls[-1]:.3f} of its wall, {cpus[-1]:.3f} of its CPU")
+    wall, cpu = statistics.median(walls), statistics.median(cpus)
+    print(f"  Exudyn fast / compiled over {len(walls)} interleaved pairs: wall median {wall:.3f} "
+          f"(min {min(walls):.3f}, max {max(walls):.3f}), CPU median {cpu:.3f} (min {min(cpus):.3f}, "
+          f"max {max(cpus):.3f}) ({'PASS' if wall <= 1.0 else 'FAIL'}: limit 1.0, goal 0.8)")
+    figures["compiled_pairs"] = {"wall_ratios": walls, "cpu_ratios": cpus, "wall_median": wall, "cpu_median": cpu}
+    return 0
 
 
 def scipy_comparison(args, profiles, cases, simulated, figures) -> int:
