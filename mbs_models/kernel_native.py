@@ -1,5 +1,7 @@
-"""The flux form's Exudyn user functions as C builtins: the generated kernel text translated to C and wrapped in
-functions that Exudyn calls directly (docs/model.md section 12).
+"""Generated kernels as C: the flux form's and the parallel pairs' Exudyn user functions as C builtins that
+Exudyn calls directly, and the post-processing's per-sample series (the run's own lines over every solver
+sample: :mod:`mbs_models.kernel_history`, :func:`electrical.machine_kernel.compiled_machine_series`)
+(docs/model.md sections 12.2 and 12.4).
 
 Why: in the flux form a step makes three calls into Python (two forces, one Jacobian). With the kernels
 compiled by numba (ahead of time or JIT) each call still runs a Python function that unpacks Exudyn's two
@@ -16,9 +18,11 @@ compiler. Every binary operation keeps the text's order and grouping and the C c
 (``-ffp-contract=off``), so the results equal numba's to the last bit (``tests/test_kernel_native.py``). A text
 with anything outside that subset raises :class:`Unsupported`, and the caller keeps numba's functions.
 
-The compiled module lives next to the ahead-of-time kernels (:mod:`mbs_models.kernel_aot`, same cache
-directory, hash sidecar and ``unavailable`` marker): ``<module name>/gearsig_native.<ext>``. It needs the C
-compiler numba's ahead-of-time path uses; ``GEARSIG_KERNEL_NATIVE=0`` turns it off.
+The compiled module lives next to the ahead-of-time kernels (:mod:`mbs_models.kernel_aot`: the same cache
+directory and a SHA-256 sidecar checked before loading): ``gearsig_native_<hash>/gearsig_native.<ext>``, the hash
+of everything its C text is made from. It needs the C compiler numba's ahead-of-time path uses; a failure is
+recorded in ``unavailable-native`` beside it (then the Python functions serve), and ``GEARSIG_KERNEL_NATIVE=0``
+turns the path off.
 """
 from __future__ import annotations
 
