@@ -12,7 +12,9 @@ which the solver cut steps.
 torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
 body replayed alone on recorded inputs; stand-ins for single parts (a second connector of zero stand-ins: one
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
-with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU); Exudyn's own
+with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU; a stage whose
+supports are all rigid built unreduced, its rigid supports as constraints, instead of in minimal coordinates
+(mbs_models.planar.planar_model)); Exudyn's own
 solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
 T_em went into its kernel and the LU replaced the inverse ('as before'), in the same rounds.
 
@@ -128,6 +130,7 @@ def _twin_connector(mbs, items) -> None:
 
 SPLIT_VARIANTS = {
     "full": None,
+    "unreduced: rigid supports as constraints": "unreduced",
     "twin connector (zero stand-ins)": _twin_connector,
     "bearings 1e12 N/m springs": "springs",
     "sparse LU (pattern reused)": "sparse",
@@ -176,7 +179,7 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
         return out
     run_module._solve, run_module.simulation_settings = patched_solve, timed_settings
     run_module.planar_linear_solver = linear_solver
-    if change is not None:  # a stand-in's run need not keep the operating point: its timing is what counts
+    if change not in (None, "unreduced"):  # a stand-in's run need not keep the operating point: its timing is what counts
         run_module.check_steady_start = lambda *args: None
     from mbs_models.stage_planetary import PlanetaryModel
     can_fuse = PlanetaryModel.can_fuse_output_torque
@@ -186,7 +189,8 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
     try:
         protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
                                flux_equations=flux)
-        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity)
+        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity,
+                                           reduce_rigid_supports=change != "unreduced")
     finally:
         run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
         run_module.planar_linear_solver = planar_solver

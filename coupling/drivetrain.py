@@ -18,7 +18,8 @@ import exudyn.itemInterface as eii
 
 from electrical.steady_state import SteadyState, initial_fluxes
 from mbs_models.faults import chain_fault_modifiers
-from mbs_models.gearbox import GearboxItems, add_gearbox, add_rotor_behind_shaft, as_chain
+from mbs_models.gearbox import GearboxItems, add_gearbox, add_rotor_behind_shaft, as_chain, model_of
+from mbs_models.planar import planar_model
 from mbs_models.shaft import ShaftItems
 from mbs_models.validation import ParameterError
 
@@ -87,6 +88,9 @@ class DrivetrainItems:
     drive: Drive | None = None
     operating_point: OperatingPoint | None = None
     rotor_circuit: RotorCircuitRun | None = None   # the rotor terminals' element (docs/model.md section 14)
+    # a planar run: how it was built (mbs_models.planar.planar_model: 'planar', or 'torsional' in minimal
+    # coordinates when every support is rigid); None for a torsional run
+    planar_model: dict | None = None
     pre_step: object = None   # f(mbs, t) before each step: the rotor circuit's samples, then the generator's own
 
     @property
@@ -115,7 +119,7 @@ def uses_fast_path(protocol: RunProtocol, fidelity: str) -> bool:
 
 def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: RunProtocol,
                    drive: Drive | None = None, fidelity: str = "torsional", mesh_stiffness=None,
-                   mesh_modifiers: dict | None = None) -> DrivetrainItems:
+                   mesh_modifiers: dict | None = None, reduce_rigid_supports: bool = True) -> DrivetrainItems:
     """Add drive + gearbox + generator to ``mbs``, started in the steady state of ``protocol.load``
     (docs/model.md sections 5, 6 and 10): the generator's speed for the drive's torque T_in / r (r the overall
     kinematic ratio, lossless), every member's rigid speed, every mesh's static deflection and every shaft's
@@ -128,11 +132,18 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
     mesh_modifiers : the caller's fault modifiers per stage number ``{K: {mesh key: [...]}}``, or for a
         gearbox of one stage its ``{(planet, 'sp'|'rp'): [...]}`` (:mod:`mbs_models.mesh_law`); the
         configuration's faults (``params.faults``, each on the stage its ``stage`` key names) follow them
+    reduce_rigid_supports : a planar run whose supports are all rigid is built in minimal coordinates, the
+        rotations alone (the same model: :func:`mbs_models.planar.planar_model`); False keeps every member's
+        translation coordinates and the rigid supports as constraints
     """
     gen, grid = params.generator, params.grid
     chain = as_chain(params.gearbox)
     mesh_modifiers = _per_stage(mesh_modifiers, chain)
     mesh_modifiers = merge_stage_modifiers(mesh_modifiers, chain_fault_modifiers(params.faults, chain, fidelity))
+    planar = None
+    if fidelity == "planar":
+        planar = planar_model([model_of(stage) for stage in chain.stages], reduce=reduce_rigid_supports)
+        fidelity = planar["model"]  # from here on: the model that is built
     # the drive's operating point: its torque on the first input through the chain balances the generator's
     rotor_circuit = RotorCircuitRun(params)
     drive, point = drive_and_operating_point(params, protocol, drive, rotor_circuit)
@@ -210,7 +221,8 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
                            operating_point=point, rotor_node=rotor_node, rotor_coordinate=rotor_coordinate,
                            rotor_reference_speed=items.output_reference_speed, shaft=shaft_items,
                            rotor_sensors=rotor_sensors, jacobian_per_step=fast, bearing_sensors=bearing_sensors,
-                           rotor_circuit=rotor_circuit, pre_step=chain_pre_steps(sampler, generator.pre_step))
+                           rotor_circuit=rotor_circuit, pre_step=chain_pre_steps(sampler, generator.pre_step),
+                           planar_model=planar)
 
 
 def _per_stage(modifiers: dict | None, chain) -> dict:

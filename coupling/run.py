@@ -241,7 +241,8 @@ def _largest_angle(mbs, stage_items, total_time: float) -> float:
 
 def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = None, drive: Drive | None = None,
                    progress: Callable[[exu.MainSystem, float], bool] | None = None,
-                   fidelity: str | None = None, mesh_stiffness=None, mesh_modifiers: dict | None = None) -> RunResult:
+                   fidelity: str | None = None, mesh_stiffness=None, mesh_modifiers: dict | None = None,
+                   reduce_rigid_supports: bool = True) -> RunResult:
     """Run the drive train under ``protocol`` and return its :class:`RunResult` (series, lines, metadata).
 
     fidelity : 'torsional' or 'planar'; None (default) = ``params.fidelity``. On the fast profile the planar
@@ -250,6 +251,9 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
         deflections to the series (``F_bearing_<member>_x``, ...).
     mesh_stiffness, mesh_modifiers : a user's mesh stiffness law and fault modifiers
         (:func:`coupling.drivetrain.add_drivetrain`); the post-processing reports the law that ran.
+    reduce_rigid_supports : a planar run whose supports are all rigid runs in minimal coordinates (the same
+        model, :func:`mbs_models.planar.planar_model`; its metadata's ``planar_model`` says how it was built);
+        False keeps the translations with the rigid supports as constraints.
 
     Raises ParameterError for bad input (before anything is built) and :class:`RunDiverged` when the
     solver fails or the state turns non-finite; nothing is written by this function.
@@ -264,7 +268,7 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     check_run(params, protocol, drive, fidelity)
     mbs = exu.SystemContainer().AddSystem()
     items = add_drivetrain(mbs, params, protocol, drive=drive, fidelity=fidelity, mesh_stiffness=mesh_stiffness,
-                           mesh_modifiers=mesh_modifiers)
+                           mesh_modifiers=mesh_modifiers, reduce_rigid_supports=reduce_rigid_supports)
     _check_faults_in_law(params, items)
     watchdog = _Watchdog(items.rotor_node, items.generator.flux_node, progress, every_step=items.pre_step)
     # The planar stages update their Jacobian every step: measured on the paper's
@@ -274,7 +278,7 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     # within 0.01 dB (two Newton iterations per step, ~0.8 ms per step).
     statistics = _solve(mbs, protocol, items, watchdog,
                         lambda detail: diagnose(mbs, items, detail, params, protocol),
-                        jacobian_per_step=items.jacobian_per_step or fidelity == "planar",
+                        jacobian_per_step=items.jacobian_per_step or _built_planar(items),
                         newton_tolerance=_newton_tolerance(protocol, items, mbs))
     # the mesh laws: a kernel backend or 'none', the first stage's (the paper's one stage)
     statistics["kernels"] = items.gearbox.models[0].kernel_backend(items.stage)
@@ -283,6 +287,11 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
     result.metadata["solver_statistics"] = statistics
     result.metadata["wall_s"] = wallclock.perf_counter() - wall_start
     return result
+
+
+def _built_planar(items) -> bool:
+    """Whether the run's stages carry translation coordinates (a planar run not reduced to the rotations)."""
+    return items.planar_model is not None and items.planar_model["model"] == "planar"
 
 
 def _check_faults_in_law(params: DrivetrainParameters, items: DrivetrainItems) -> None:

@@ -258,6 +258,37 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                "bearing_connectors": bearings})
 
 
+def planar_model(models, reduce: bool = True) -> dict:
+    """How a planar run of the stages ``models`` (stage protocol objects, :mod:`mbs_models.gearbox`) is built,
+    as its metadata says it: ``{"model": "planar" | "torsional", "translation_coordinates": [members],
+    "reason": ...}``. 'planar': the full model of this module, every member with x, y, θ (a chain's members
+    named ``s<K>.<member>``). 'torsional': every support is rigid, no member translates, and the run is built
+    in minimal coordinates, the rotations alone (``reduce=False`` keeps the full model with its constraints).
+
+    Why that is the planar model and not an approximation of it: with rigid central bearings the sun and the
+    carrier stay on the axis (x = y = 0), and a planet on a rigid pin of such a carrier moves with the pin
+    point, so Lin and Parker's planet translations relative to the carrier vanish (ζ = η = 0). The planar
+    deflections (:func:`mbs_models.kinematics.planar_mesh_deflections`) then equal the torsional ones
+    exactly, the planets' translational inertia N m_p a² joins the carrier's rotation (the torsional carrier
+    inertia J_c + N m_p a²), and the centripetal force m_p a ω_c² of each planet is a radial pin reaction that
+    does no work. The constrained model gives the same line table (tests/test_drivetrain_planar.py) at about
+    2.5 times the cost (the constraints' equations and reactions, a larger LU: docs/model.md section 3).
+    A partly rigid layout (say a floating sun on a rigid carrier) keeps every translation coordinate and its
+    rigid supports as constraints."""
+    models = list(models)
+    rigid = all(model.rigidly_supported() for model in models)
+    if rigid and reduce:
+        return {"model": "torsional", "translation_coordinates": [],
+                "reason": "every bearing and planet pin is rigid: no member translates (the k -> infinity limit "
+                          "of the planar model), so the run carries the rotations alone"}
+    prefix = (lambda k: f"s{k}.") if len(models) > 1 else (lambda k: "")
+    return {"model": "planar",
+            "translation_coordinates": [prefix(k) + m for k, model in enumerate(models, start=1)
+                                        for m in model.planar_members()],
+            "reason": "rigid supports as constraints (the unreduced model, asked for)" if rigid
+                      else "an elastic bearing: every member carries x, y and its rotation"}
+
+
 def planar_linear_solver(simulation_settings) -> None:
     """Set Eigen's dense LU (partial pivoting, ``exu.LinearSolverType.EigenDense``) as the linear solver of a run
     with planar stages, instead of Exudyn's default EXUdense, which inverts the matrix.

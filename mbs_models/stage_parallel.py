@@ -104,6 +104,15 @@ class ParallelModel:
     def end_columns(self) -> tuple[int, int]:
         return 0, 1
 
+    def rigidly_supported(self) -> bool:
+        """Whether both bearings are rigid: the planar pair then carries no translation
+        (:func:`mbs_models.planar.planar_model`)."""
+        return self.stage.bearing_pinion.rigid and self.stage.bearing_wheel.rigid
+
+    def planar_members(self) -> list[str]:
+        """The gears of the planar model, each with x, y, θ."""
+        return [self.stage.input, self.stage.output]
+
     def member_names(self, items) -> list[str]:
         return [self.stage.input, self.stage.output]
 

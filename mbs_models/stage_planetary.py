@@ -164,6 +164,17 @@ class PlanetaryModel:
         """The input's and the output's column in :meth:`member_names` (and ``items.coordinates``)."""
         return _COLUMN[self.spec.input], _COLUMN[self.spec.output]
 
+    def rigidly_supported(self) -> bool:
+        """Whether every support is rigid (sun, carrier and ring bearings and the planet pins): the planar
+        model then carries no translation (:func:`mbs_models.planar.planar_model`)."""
+        s = self.gb.supports
+        return all(b.rigid for b in (s.sun, s.carrier, s.planet, s.ring))
+
+    def planar_members(self) -> list[str]:
+        """The members of the full planar model, each with x, y, θ (the ring when it is a body)."""
+        ring = [] if self.gb.supports.ring_fixed else ["ring"]
+        return ["sun", "carrier"] + [f"planet{i}" for i in range(self.gb.number_of_planets)] + ring
+
     def member_names(self, items) -> list[str]:
         """The members in coordinate order (the ring last, when it turns)."""
         ring = ["ring"] if items.node_ring is not None else []

@@ -192,8 +192,9 @@ def test_planar_stage_with_an_output_shaft_runs_like_the_torsional_one():
     params = load_config(EXAMPLES / "shaft_to_generator.toml")
     protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0)
     torsional = run_drivetrain(params, protocol)
-    planar = run_drivetrain(params, protocol, fidelity="planar")
-    assert planar.metadata["fidelity"] == "planar"
+    # its supports are rigid: the unreduced model (translations and constraints) is what this checks
+    planar = run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False)
+    assert planar.metadata["fidelity"] == "planar" and planar.metadata["planar_model"]["model"] == "planar"
     for a, b in zip(torsional.lines, planar.lines):
         assert b.level_db == pytest.approx(a.level_db, abs=0.5), (a.signal, a.name)
     assert planar.metadata["mean_speed_rpm"]["sun"] == pytest.approx(torsional.metadata["mean_speed_rpm"]["sun"],
@@ -276,7 +277,8 @@ def _planar_fast_build():
     # the separate flux equations: T_em fused into the planar mesh kernel ('auto' carries the fluxes there too)
     protocol = RunProtocol(settle_time=0.0, record_time=0.01, resolution=100.0, solver_profile="fast",
                            kernels="python", flux_equations="separate")
-    items = add_drivetrain(mbs, get_preset("daneshi_far_2012"), protocol, fidelity="planar")
+    items = add_drivetrain(mbs, get_preset("daneshi_far_2012"), protocol, fidelity="planar",
+                           reduce_rigid_supports=False)
     return mbs, items
 
 
@@ -318,9 +320,9 @@ def test_t_em_in_the_planar_kernel_leaves_the_line_table_unchanged(monkeypatch):
     protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast",
                            flux_equations="separate")
     params = get_preset("daneshi_far_2012")
-    fused = run_drivetrain(params, protocol, fidelity="planar")
+    fused = run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False)
     monkeypatch.setattr(PlanetaryModel, "can_fuse_output_torque", lambda self, items: items.fidelity == "torsional")
-    load = run_drivetrain(params, protocol, fidelity="planar")
+    load = run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False)
     assert len(fused.lines) == len(load.lines) >= 11
     for a, b in zip(load.lines, fused.lines):
         assert (a.signal, a.name) == (b.signal, b.name)
@@ -343,10 +345,10 @@ def test_the_planar_lu_solver_leaves_the_line_table_unchanged(monkeypatch):
     monkeypatch.setattr(run_module, "planar_linear_solver", spy)
     protocol = RunProtocol(settle_time=0.02, record_time=0.1, resolution=10.0, solver_profile="fast")
     params = get_preset("daneshi_far_2012")
-    lu = run_drivetrain(params, protocol, fidelity="planar")
+    lu = run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False)
     assert chosen == [exu.LinearSolverType.EigenDense]
     monkeypatch.setattr(run_module, "planar_linear_solver", lambda ss: None)  # Exudyn's default, EXUdense
-    inverse = run_drivetrain(params, protocol, fidelity="planar")
+    inverse = run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False)
     assert len(lu.lines) == len(inverse.lines) >= 11
     for a, b in zip(inverse.lines, lu.lines):
         assert (a.signal, a.name) == (b.signal, b.name)

@@ -402,7 +402,8 @@ def _planar_torque(params, settle, record):
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain
     protocol = RunProtocol(settle_time=settle, record_time=record, resolution=1.0 / record)
-    return run_drivetrain(params, protocol, fidelity="planar").metadata["mean_torque_Nm"]
+    # the planar nodes themselves (rigid supports kept as constraints, not reduced to the rotations)
+    return run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False).metadata["mean_torque_Nm"]
 
 
 def test_planar_run_drives_the_generator_by_the_rotation():

@@ -571,7 +571,8 @@ def test_planar_drive_train_with_the_kernel_equals_the_readable_one():
     from coupling.run import run_drivetrain
     params = get_preset("daneshi_far_2012")
     runs = {k: run_drivetrain(params, RunProtocol(settle_time=0.0, record_time=0.1, resolution=10.0, kernels=k,
-                                                  search_hz=5.0, flux_equations="separate"), fidelity="planar")
+                                                  search_hz=5.0, flux_equations="separate"), fidelity="planar",
+                             reduce_rigid_supports=False)
             for k in ("auto", "none")}
     assert runs["none"].metadata["solver_statistics"]["kernels"] == "none"
     assert runs["auto"].metadata["solver_statistics"]["kernels"] in ("numba", "python")

@@ -442,8 +442,11 @@ def test_low_speed_shaft_keeps_the_operating_point():
     hub_power = np.mean(s["T_drive"] * s["omega_hub"])
     kinetic = (energy[-1] - energy[0]) / (t[-1] - t[0])
     assert hub_power == pytest.approx(electrical + copper + damping + kinetic, rel=0.01)
+    # a planar stage whose members translate has no carrier Node1D for the hub (this stage's supports are
+    # rigid: a planar run of it carries the rotations alone, mbs_models.planar.planar_model, and runs)
     with pytest.raises(ParameterError, match="torsional fidelity"):
-        run_drivetrain(WIND, RunProtocol(settle_time=0.0, record_time=0.1, resolution=10.0, **FAST), fidelity="planar")
+        run_drivetrain(WIND, RunProtocol(settle_time=0.0, record_time=0.1, resolution=10.0, **FAST), fidelity="planar",
+                       reduce_rigid_supports=False)
 
 
 def test_wind_options_build_the_wind(tmp_path):

@@ -39,12 +39,13 @@ def modal_model(params, stage_only: bool = False) -> tuple[dict, str]:
 
 def planar_notes(params) -> list[str]:
     """What the user should know about a planar modal model of this stage."""
-    supports = params.gearbox.supports
-    if params.fidelity == "planar" and all(b.rigid for b in (supports.sun, supports.carrier, supports.planet,
-                                                              supports.ring)):
+    from mbs_models.gearbox import as_chain, model_of
+    from mbs_models.planar import planar_model
+    stages = as_chain(params.gearbox).stages
+    if params.fidelity == "planar" and planar_model([model_of(s) for s in stages])["model"] == "torsional":
         return ["all bearings are rigid (gearbox.supports gives no stiffness): the planar model reduces to the "
-                "torsional one, and these are the torsional modes; give bearing stiffnesses for translational "
-                "and mixed modes"]
+                "torsional one, and these are the torsional modes (a planar run of this stage carries the "
+                "rotations alone); give bearing stiffnesses for translational and mixed modes"]
     return []
 
 

@@ -1,0 +1,98 @@
+"""The planar run of a stage whose supports are all rigid is built in minimal coordinates (the rotations alone:
+mbs_models.planar.planar_model): it says so, it gives the constrained planar model's line table, and its
+modes are the constrained model's."""
+import dataclasses
+
+import numpy as np
+import pytest
+
+from coupling.presets import get_preset
+from coupling.protocol import RunProtocol
+from coupling.run import run_drivetrain
+from mbs_models.gearbox import as_chain, model_of
+from mbs_models.modes import stage_modes
+from mbs_models.parameters import Bearing, StageSupports, stage_inertia
+from mbs_models.planar import planar_model
+
+
+def models_of(gearbox):
+    return [model_of(stage) for stage in as_chain(gearbox).stages]
+
+
+def test_only_an_all_rigid_layout_is_reduced():
+    gearbox = get_preset("daneshi_far_2012").gearbox
+    assert planar_model(models_of(gearbox)) == {"model": "torsional", "translation_coordinates": [],
+                                                "reason": planar_model(models_of(gearbox))["reason"]}
+    unreduced = planar_model(models_of(gearbox), reduce=False)
+    assert unreduced["model"] == "planar"
+    assert unreduced["translation_coordinates"] == ["sun", "carrier", "planet0", "planet1", "planet2"]
+    # a floating sun on a rigid carrier: partly rigid, kept whole (its rigid supports stay constraints)
+    floating = dataclasses.replace(gearbox, supports=StageSupports(sun=Bearing(1e8, 100.0)))
+    assert planar_model(models_of(floating))["model"] == "planar"
+    # an elastically held ring that turns is a body of its own
+    ring = dataclasses.replace(gearbox, supports=StageSupports(ring=Bearing(1e9, 0.0), ring_torsional_stiffness=1e6))
+    assert planar_model(models_of(ring))["translation_coordinates"][-1] == "ring"
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    """The paper's preset (all supports rigid) at full load, fast profile, 0.2 s + 1 s: torsional, planar
+    (reduced) and planar unreduced (rigid supports as constraints)."""
+    params = get_preset("daneshi_far_2012")
+    protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast")
+    return (run_drivetrain(params, protocol), run_drivetrain(params, protocol, fidelity="planar"),
+            run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False))
+
+
+def test_the_reduced_planar_run_says_what_it_did(paper_runs):
+    _, reduced, unreduced = paper_runs
+    assert reduced.metadata["fidelity"] == unreduced.metadata["fidelity"] == "planar"
+    assert reduced.metadata["planar_model"]["model"] == "torsional"
+    assert reduced.metadata["planar_model"]["translation_coordinates"] == []
+    assert unreduced.metadata["planar_model"]["model"] == "planar"
+    assert len(unreduced.metadata["planar_model"]["translation_coordinates"]) == 5
+
+
+def test_the_reduced_run_gives_the_constrained_model_line_table(paper_runs):
+    """Within 0.01 dB, line by line (measured: 0.005 dB at most, on the torque lines near -160 dB re 26 N m),
+    the same mean mesh forces within 1e-4 of their value (measured: the constrained model's lie 3e-5 above
+    the reduced one's, which equals the torsional run's to the last digit) and the same mesh-force history
+    within 1e-3 of its peak (measured 4e-4)."""
+    torsional, reduced, unreduced = paper_runs
+    assert len(reduced.lines) == len(unreduced.lines) >= 11
+    for a, b in zip(reduced.lines, unreduced.lines):
+        assert (a.signal, a.name) == (b.signal, b.name)
+        assert a.level_db == pytest.approx(b.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
+    for key, force in unreduced.metadata["mean_mesh_force_N"].items():
+        assert reduced.metadata["mean_mesh_force_N"][key] == pytest.approx(force, rel=1e-4)
+        assert reduced.metadata["mean_mesh_force_N"][key] == torsional.metadata["mean_mesh_force_N"][key]
+    # the series a user had are all there (the reduced model has no bearing series to lose: all rigid)
+    assert set(unreduced.series) <= set(reduced.series)
+    np.testing.assert_allclose(reduced.series["F_sp0"], unreduced.series["F_sp0"], rtol=0.0,
+                               atol=1e-3 * np.abs(unreduced.series["F_sp0"]).max())
+
+
+def test_the_modes_are_the_reduced_model_and_the_constrained_one():
+    """The constrained planar stage's modes (Exudyn's mass and stiffness projected on its constraints) equal
+    an eigenproblem of the rotations assembled by hand: J_c + N m_p a² on the carrier (the planets'
+    translation on their rigid pins), the mesh stiffness on the base-radius gradients."""
+    gearbox = get_preset("daneshi_far_2012").gearbox
+    planar = stage_modes(gearbox, fidelity="planar", sun_extra_inertia=0.43)
+    inertia = stage_inertia(gearbox, 0.43)
+    n, a = gearbox.number_of_planets, gearbox.centre_distance
+    masses = [inertia.inertia_sun, inertia.inertia_carrier + n * inertia.mass_planet * a ** 2] + \
+        [inertia.inertia_planet] * n
+    rbs, rbp, rbr = gearbox.sun.base_radius, gearbox.planet.base_radius, gearbox.ring.base_radius
+    stiffness = np.zeros((2 + n, 2 + n))
+    for i in range(n):  # δ_sp = rb_s (θ_c − θ_s) − rb_p (θ_p − θ_c), δ_rp = rb_r θ_c + rb_p (θ_p − θ_c)
+        g_sp, g_rp = np.zeros(2 + n), np.zeros(2 + n)
+        g_sp[[0, 1, 2 + i]] = -rbs, rbs + rbp, -rbp
+        g_rp[[1, 2 + i]] = rbr - rbp, rbp
+        stiffness += inertia.mean_stiffness_sp * np.outer(g_sp, g_sp) + inertia.mean_stiffness_rp * np.outer(g_rp, g_rp)
+    m_half = np.diag(1.0 / np.sqrt(masses))
+    omega2 = np.linalg.eigvalsh(m_half @ stiffness @ m_half)
+    by_hand = np.sqrt(np.clip(omega2[1:], 0.0, None)) / (2.0 * np.pi)
+    flexible = [f for f in planar.natural_frequencies_hz if f > 0.0]
+    np.testing.assert_allclose(flexible, by_hand, rtol=1e-6)
+    torsional = stage_modes(gearbox, fidelity="torsional", sun_extra_inertia=0.43)
+    np.testing.assert_allclose(flexible, [f for f in torsional.natural_frequencies_hz if f > 0.0], rtol=1e-6)
