@@ -258,6 +258,47 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                "bearing_connectors": bearings})
 
 
+def bearing_series(gearbox: GearboxParameters, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """The elastic bearings' forces F = k d + c ḋ [N] and deflections d [m], x and y, of a planar stage from its
+    node coordinates q and velocities v: arrays (samples, 3 M), the members [sun, carrier, planet_0 ..
+    planet_{N−1}, ring (when it is a body)] each (x [m], y [m], θ [rad]) as the nodes hold them (x, y the
+    displacement from the member's reference position; θ from 0). Series ``F_bearing_<member>_x``,
+    ``delta_bearing_<member>_x`` (and _y) for every elastic bearing; a rigid one has none.
+
+    For sun, carrier and ring, d is the centre's displacement from its seat on the ground, d = (x, y). For
+    planet i on its pin bearing, d is the planet centre's displacement from the carrier's pin point,
+    d = (a cos ψ_i + x_p − x_c − a cos(θ_c + ψ_i), a sin ψ_i + y_p − y_c − a sin(θ_c + ψ_i)), and
+    ḋ = (ẋ_p − ẋ_c + a ω_c sin(θ_c + ψ_i), ẏ_p − ẏ_c − a ω_c cos(θ_c + ψ_i)). F is the force of the spring
+    and damper, positive along d (the planet pulls its pin along d; the bearing pulls the member back). The
+    linear law is the one the run applies (the bearing's connector, or the mesh kernel), so these are its
+    forces, computed once after the run instead of sensed at every step."""
+    q, v = np.atleast_2d(q), np.atleast_2d(v)
+    supports, n, a = gearbox.supports, gearbox.number_of_planets, gearbox.centre_distance
+    parts: dict[str, tuple] = {}
+
+    def central(member, j, bearing):
+        if not bearing.rigid:
+            parts[member] = (bearing, q[:, j], q[:, j + 1], v[:, j], v[:, j + 1])
+    central("sun", 0, supports.sun)
+    central("carrier", 3, supports.carrier)
+    if not supports.planet.rigid:
+        xc, yc, thc, vxc, vyc, wc = q[:, 3], q[:, 4], q[:, 5], v[:, 3], v[:, 4], v[:, 5]
+        for i, psi in enumerate(gearbox.planet_angles):
+            j = 6 + 3 * i
+            c, s = np.cos(thc + psi), np.sin(thc + psi)
+            parts[f"planet{i}"] = (supports.planet, a * math.cos(psi) + q[:, j] - xc - a * c,
+                                   a * math.sin(psi) + q[:, j + 1] - yc - a * s,
+                                   v[:, j] - vxc + a * wc * s, v[:, j + 1] - vyc - a * wc * c)
+    if not supports.ring_fixed:
+        central("ring", 3 * (2 + n), supports.ring)
+    series = {}
+    for member, (bearing, dx, dy, vx, vy) in parts.items():
+        series[f"F_bearing_{member}_x"] = bearing.stiffness * dx + bearing.damping * vx
+        series[f"F_bearing_{member}_y"] = bearing.stiffness * dy + bearing.damping * vy
+        series[f"delta_bearing_{member}_x"], series[f"delta_bearing_{member}_y"] = dx, dy
+    return series
+
+
 def planar_model(models, reduce: bool = True) -> dict:
     """How a planar run of the stages ``models`` (stage protocol objects, :mod:`mbs_models.gearbox`) is built,
     as its metadata says it: ``{"model": "planar" | "torsional", "translation_coordinates": [members],

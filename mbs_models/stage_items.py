@@ -100,6 +100,23 @@ class PlanetaryStageItems:
             q, w = q + ref * t[:, None], w + ref
         return t, q, w
 
+    def node_states(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(time [s], q, q̇) of every coordinate of the members' nodes as the node sensors recorded them,
+        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ. Read once per
+        solved ``mbs`` (as :meth:`coordinates`)."""
+        if not self.sensor_angles:
+            raise ParameterError("node_sensors", False, "the stage was built without node sensors")
+        stamp = (id(mbs), float(mbs.systemData.GetTime()))
+        cached = self.extra.get("_node_states")
+        if cached is not None and cached[0] == stamp:
+            return cached[1]
+        angles = [mbs.GetSensorStoredData(s) for s in self.sensor_angles]
+        q = np.column_stack([a[:, 1:] for a in angles])
+        w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:] for s in self.sensor_speeds])
+        out = (angles[0][:, 0], q, w)
+        self.extra["_node_states"] = (stamp, out)
+        return out
+
     def absolute(self, t: float, coordinate: float, velocity: float, index: int) -> tuple[float, float]:
         """Absolute angle [rad] and speed [rad/s] of coordinate ``index`` from its node's values at time t."""
         if not self.reference_speeds:
@@ -113,9 +130,8 @@ class PlanetaryStageItems:
             from .kinematics import planar_mesh_deflections_and_forces
             if not self.sensor_angles:
                 raise ParameterError("node_sensors", False, "the stage was built without node sensors")
-            q = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_angles])
-            w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_speeds])
-            return planar_mesh_deflections_and_forces(self.law, q, w, mbs.GetSensorStoredData(self.sensor_angles[0])[:, 0])
+            t, q, w = self.node_states(mbs)
+            return planar_mesh_deflections_and_forces(self.law, q, w, t)
         t, q, w = self.coordinates(mbs)
         return mesh_deflections_and_forces(self.law, q, w, t)
 

@@ -239,18 +239,11 @@ class PlanetaryModel:
         return "none" if kernels is None else kernels.backend
 
     def add_record_sensors(self, mbs, items) -> dict:
-        """Sensors a run records beyond the node sensors: every elastic bearing's force and deflection
-        (SensorObject, C++, every step) per member: {member: ((force, deflection) per connector)}."""
-        import exudyn as exu
-        from exudyn.itemInterface import SensorObject
-        out = {}
-        for member, connectors in items.extra.get("bearing_connectors", {}).items():
-            out[member] = tuple(
-                tuple(int(mbs.AddSensor(SensorObject(objectNumber=c, outputVariableType=kind, storeInternal=True,
-                                                     writeToFile=False)))
-                      for kind in (exu.OutputVariableType.Force, exu.OutputVariableType.Displacement))
-                for c in connectors)
-        return out
+        """Sensors a run records beyond the node sensors: none. The elastic bearings' forces and deflections
+        come from the node sensors after the run (:func:`mbs_models.planar.bearing_series`): a sensor on each
+        bearing connector, stored every step, cost the paper's four-planet planar run about 5 µs a step
+        (Exudyn's writeSolution timer, benchmarks/bench_stage.py --planar-split)."""
+        return {}
 
     # --------------------------------------------------------------------------- the record
     def mean_speeds(self, items, mbs, start: int = 0) -> dict[str, float]:
@@ -298,7 +291,8 @@ class PlanetaryModel:
         """The stage's series over the whole run at the solver's rate and its record metadata.
 
         Series [SI]: ``theta_<member>``, ``omega_<member>`` (absolute), ``delta_sp<i>``, ``delta_rp<i>``
-        (δ − e [m]), ``F_sp<i>``, ``F_rp<i>`` [N], the elastic bearings' ``F_bearing_<member>_x`` ... and the
+        (δ − e [m]), ``F_sp<i>``, ``F_rp<i>`` [N], the elastic bearings' ``F_bearing_<member>_x`` ... (from the
+        node coordinates: :func:`mbs_models.planar.bearing_series`; ``bearing_sensors`` is not read) and the
         meshes' damping power ``P_mesh_damping`` = Σ c δ̇² [W] (with elastic bearings). Metadata over the record
         (solver samples ``first`` ..): min and mean mesh forces, each planet's share of the load and the
         load-sharing factor (:func:`load_sharing`)."""
@@ -313,7 +307,11 @@ class PlanetaryModel:
             series[f"delta_rp{i}"] = history.deflection_rp[:, i]
             series[f"F_sp{i}"] = history.force_sp[:, i]
             series[f"F_rp{i}"] = history.force_rp[:, i]
-        bearings = bearing_series(mbs, bearing_sensors or {})
+        bearings = {}
+        if items.fidelity == "planar":  # every elastic bearing's k d + c ḋ from the node coordinates
+            from .planar import bearing_series
+            _, q, v = items.node_states(mbs)
+            bearings = bearing_series(self.gb, q, v)
         series.update(bearings)
         if bearings:
             law = items.law
@@ -334,7 +332,8 @@ class PlanetaryModel:
             meta["bearing_force_N"] = {
                 name[len("F_bearing_"):]: {"min": float(values[rec].min()), "max": float(values[rec].max())}
                 for name, values in bearings.items() if name.startswith("F_bearing_")}
-            meta["rigid_bearings"] = [m for m in self.member_names(items) if m not in (bearing_sensors or {})]
+            elastic = {name[len("F_bearing_"):-2] for name in bearings if name.startswith("F_bearing_")}
+            meta["rigid_bearings"] = [m for m in self.member_names(items) if m not in elastic]
         return series, meta
 
     def law_is_healthy(self, items) -> bool:
@@ -455,29 +454,6 @@ def load_sharing(mean_forces) -> tuple[list[float], float | None]:
     if not total > 1e-9 * max(1.0, float(np.abs(forces).max(initial=0.0))):
         return [float("nan")] * forces.size, None
     return [float(f / total) for f in forces], float(forces.size * forces.max() / total)
-
-
-def bearing_series(mbs, bearing_sensors: dict) -> dict[str, np.ndarray]:
-    """The elastic bearings' forces F = k d + c ḋ [N] and deflections d [m], x and y, every solver step:
-    ``F_bearing_<member>_x``, ``delta_bearing_<member>_x`` (and _y). For sun, carrier and ring, d is the
-    centre's displacement from its seat on the ground; for a planet, the planet centre's displacement from
-    the carrier's pin point. F is the force the spring-damper connector reports (Exudyn's own)."""
-    series = {}
-
-    def stored(sensor):
-        return np.asarray(mbs.GetSensorStoredData(sensor))
-    for member, sensors in bearing_sensors.items():
-        if len(sensors) == 2:  # one coordinate connector per axis: scalar outputs
-            (fx, dx), (fy, dy) = sensors
-            parts = {"F": (stored(fx)[:, 1], stored(fy)[:, 1]), "delta": (stored(dx)[:, 1], stored(dy)[:, 1])}
-        else:  # a Cartesian connector: (x, y, z) outputs
-            (f, d), = sensors
-            force, deflection = stored(f), stored(d)
-            parts = {"F": (force[:, 1], force[:, 2]), "delta": (deflection[:, 1], deflection[:, 2])}
-        for kind, (x, y) in parts.items():
-            series[f"{kind}_bearing_{member}_x"] = x
-            series[f"{kind}_bearing_{member}_y"] = y
-    return series
 
 
 @dataclass(frozen=True)
