@@ -40,7 +40,8 @@ def check_description(desc: dict) -> dict:
      "te": {"form": 'paper' | 'kinematic', "amplitudes": [e_s, e_p, e_r] [m], "phases": [φ_s, φ_p, φ_r] [rad]},
      optional "sun_torque": {"kind": "abc_machine", "pole_pairs": P, "kt": k_t [N·m/Wb²], "theta_ref": [rad],
                              "omega_ref": Ω [rad/s], "clarke": [k_α, k_β]},
-     optional (planar) "ring_body": bool}
+     optional (planar) "ring_body": bool, "bearings": {member: [k [N/m], c [N·s/m]]} (the elastic bearings the
+     kernel carries: 'sun', 'carrier', 'ring', 'planet' for every pin; mbs_models.planar)}
     A waveform is {"kind": "constant", "value"}, {"kind": "rectangular", "low", "high", "double"},
     {"kind": "fourier", "mean", "amplitudes", "shift"}, {"kind": "smoothed", "k_min", "double", "width"} or
     {"kind": "table", "values"}; modifiers are {"kind": "stiffness_pulse" | "te_pulse", "period", "offset",
@@ -52,6 +53,11 @@ def check_description(desc: dict) -> dict:
     if fidelity not in ("torsional", "planar"):
         raise ParameterError("description.fidelity", fidelity, "must be 'torsional' or 'planar'")
     n = int(_need(desc, "planets", "description"))
+    for member, law in (desc.get("bearings") or {}).items():
+        if member not in ("sun", "carrier", "ring", "planet") or len(law) != 2 or not law[0] > 0.0 \
+                or not law[1] >= 0.0:
+            raise ParameterError(f"description.bearings.{member}", law, "a bearing of 'sun', 'carrier', 'ring' or "
+                                 "'planet' is [k > 0 N/m, c >= 0 N*s/m]")
     meshes = _need(desc, "meshes", "description")
     if len(meshes) != 2 * n:
         raise ParameterError("description.meshes", len(meshes), f"needs 2N = {2 * n} meshes")

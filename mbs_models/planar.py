@@ -59,8 +59,13 @@ def _planar_state_function(law: StageMeshLaw, centre_distance: float, alpha_sp: 
 def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_extra_inertia: float = 0.0,
                      carrier_extra_inertia: float = 0.0, initial_carrier_speed: float = 0.0,
                      preload_carrier_torque: float = 0.0, mesh_sensors: str = "per_mesh", node_sensors: bool = True,
-                     prefix: str = "stage", ground: tuple[int, int] | None = None):
-    """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`."""
+                     prefix: str = "stage", ground: tuple[int, int] | None = None, bearings_in_kernel: bool = False):
+    """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`.
+
+    bearings_in_kernel : the elastic bearings are no connectors of their own but part of the mesh kernel
+        (``items.extra['kernel_bearings']``, {member: (k, c)}; :func:`mbs_models.kernels._emit_planar_bearings`):
+        the caller then gives the connector its generated kernels. Measured on examples/planar_bearings.toml
+        (ten spring-damper connectors), docs/model.md section 3."""
     import exudyn as exu
     from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeCoordinates, MarkerNodeRigid,
                                       NodePointGround, NodeRigidBody2D, ObjectConnectorCartesianSpringDamper,
@@ -84,6 +89,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         node_ground, marker_ground = ground
     support_items: list[int] = []
     bearings: dict[str, tuple[int, ...]] = {}  # elastic bearings: member → its spring-damper connector(s)
+    kernel_bearings: dict[str, tuple[float, float]] = {}  # or, in the mesh kernel: member → (k, c)
 
     def body(name, mass, j, ref_xy, v_xy, angle, speed):
         node = mbs.AddNode(NodeRigidBody2D(name=f"{prefix}_{name}", referenceCoordinates=[ref_xy[0], ref_xy[1], 0.0],
@@ -94,6 +100,9 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         return node, obj, markers
 
     def hold(markers, bearing, member):
+        if bearings_in_kernel and not bearing.rigid:
+            kernel_bearings[member] = (bearing.stiffness, bearing.damping)
+            return
         for m in markers[:2]:
             if bearing.rigid:
                 support_items.append(mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[marker_ground, m])))
@@ -132,6 +141,8 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         pin = supports.planet
         if pin.rigid:
             support_items.append(mbs.AddObject(ObjectJointRevolute2D(markerNumbers=[m_car, m_pl])))
+        elif bearings_in_kernel:
+            kernel_bearings["planet"] = (pin.stiffness, pin.damping)
         else:
             support_items.append(mbs.AddObject(ObjectConnectorCartesianSpringDamper(
                 markerNumbers=[m_car, m_pl], stiffness=[pin.stiffness, pin.stiffness, 0.0],
@@ -255,7 +266,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                # elastic bearings only: {member: (x connector, y connector)} for sun, carrier, ring
                # (ObjectConnectorCoordinateSpringDamper), {planetI: (connector,)} for a pin bearing
                # (ObjectConnectorCartesianSpringDamper, carrier pin point to planet centre)
-               "bearing_connectors": bearings})
+               "bearing_connectors": bearings, "kernel_bearings": kernel_bearings})
 
 
 def bearing_series(gearbox: GearboxParameters, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:

@@ -38,7 +38,8 @@ from .planar import add_planar_stage
 from .stage_functions import (PlanetMeshFunctions, _add_kernel_sun_torque, _add_planar_kernel_sun_torque,  # noqa: F401
                               _grouped_force_function, _grouped_jacobian_function, _kernel_extra, _kernel_functions,
                               _mesh_sensor_functions, _per_mesh_force_function, _stage_kernels, _use_planar_kernels,
-                              all_transmission_errors, initial_state, planet_mesh_functions)
+                              all_transmission_errors, initial_state, planar_kernel_description,
+                              planar_kernels_available, planet_mesh_functions)
 from .stage_items import PlanetaryStageItems
 from .validation import ParameterError, require_choice, require_finite, require_non_negative
 
@@ -114,8 +115,7 @@ def attach_flux_form(mbs, items: PlanetaryStageItems, machine_description: dict,
         ref = items.reference_speeds
         desc = items.law.description((ref[0], ref[1], ref[2], 0.0) if ref else (0.0,) * 4, ring)
     else:
-        desc = items.law.description(fidelity="planar")
-        desc["ring_body"] = ring
+        desc = planar_kernel_description(items)  # the law, the ring body and the bearings the kernel carries
     desc["sun_torque"] = machine_description
     kern = _kernels.compile_flux_form(desc, current.backend, own_rotor=rotor_node is not None,
                                       trapezoid=flux_state is not None)
@@ -220,7 +220,8 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
                                  carrier_extra_inertia=carrier_extra_inertia,
                                  initial_carrier_speed=initial_carrier_speed,
                                  preload_carrier_torque=preload_carrier_torque, mesh_sensors=mesh_sensors,
-                                 node_sensors=node_sensors, prefix=name, ground=ground)
+                                 node_sensors=node_sensors, prefix=name, ground=ground,
+                                 bearings_in_kernel=planar_kernels_available(law, kernels))
         if kernels is not None:  # the planar kernels bring their analytic Jacobian (planar_jacobian_source)
             _use_planar_kernels(mbs, items, kernels)
         return items

@@ -420,6 +420,26 @@ def _kernel_extra(compiled, analytic_jacobian: bool) -> dict:
     return {"kernels": compiled[0], "last_call": compiled[1], "analytic_jacobian": analytic_jacobian}
 
 
+def planar_kernels_available(law: StageMeshLaw, choice: str | None) -> bool:
+    """Whether a planar stage of ``law`` runs on generated kernels with backend ``choice`` (None, 'none' or
+    a law without a description, e.g. a user's stiffness function: the readable functions)."""
+    from . import kernels as _kernels
+    if choice is None or _kernels.resolve_backend(choice) is None:
+        return False
+    return _kernels.supports(law.description(fidelity="planar"))
+
+
+def planar_kernel_description(items: PlanetaryStageItems) -> dict:
+    """The description a planar stage's kernels are generated from: its law's
+    (``law.description(fidelity='planar')``), whether the ring is a body, and the elastic bearings the kernel
+    carries (``items.extra['kernel_bearings']``, :func:`mbs_models.planar.add_planar_stage`)."""
+    desc = items.law.description(fidelity="planar")
+    desc["ring_body"] = items.node_ring is not None
+    if items.extra.get("kernel_bearings"):
+        desc["bearings"] = {member: [float(k), float(c)] for member, (k, c) in items.extra["kernel_bearings"].items()}
+    return desc
+
+
 def _use_planar_kernels(mbs, items: PlanetaryStageItems, choice: str, analytic_jacobian: bool = True) -> None:
     """Replace the planar connector's force function by the generated planar kernel (the same law,
     mbs_models.kernels.planar_force_source) and, with ``analytic_jacobian``, give it the analytic Jacobian
@@ -427,10 +447,11 @@ def _use_planar_kernels(mbs, items: PlanetaryStageItems, choice: str, analytic_j
     from . import kernels as _kernels
     backend = _kernels.resolve_backend(choice)
     items.extra["kernels"] = None
-    desc = items.law.description(fidelity="planar") if backend is not None else None
+    desc = planar_kernel_description(items) if backend is not None else None
     if not _kernels.supports(desc):
+        if items.extra.get("kernel_bearings"):  # the readable force function has no bearings of its own
+            raise ParameterError("kernels", choice, "the stage's bearings were left to a kernel this law has not")
         return
-    desc["ring_body"] = items.node_ring is not None
     kern = _kernels.compile_kernels(desc, backend)
     mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction", _kernels.exudyn_force_function(kern))
     if analytic_jacobian:  # Σ (f_ode2 k + f_ode2_t d) g gᵀ at the current q (mbs_models.kernels.planar_jacobian_source)
@@ -488,8 +509,7 @@ def _add_planar_kernel_sun_torque(mbs, items: PlanetaryStageItems, description: 
     from . import kernels as _kernels
     if flux_node is None:
         raise ParameterError("flux_node", None, "a sun torque from a description needs the flux node")
-    desc = items.law.description(fidelity="planar")
-    desc["ring_body"] = items.node_ring is not None
+    desc = planar_kernel_description(items)
     desc["sun_torque"] = description
     kern = _kernels.compile_kernels(desc, items.extra["kernels"].backend)
     mbs.SetObjectParameter(items.mesh_connectors[0], "forceUserFunction",

@@ -69,3 +69,61 @@ def test_a_rigid_bearing_has_no_series():
     q = np.zeros((3, 3 * (3 + gearbox.number_of_planets)))
     names = bearing_series(rigid, q, q)
     assert sorted({name.split("_")[2] for name in names}) == ["carrier", "ring"]
+
+
+def test_bearings_in_the_kernel_move_the_stage_as_the_connectors_do():
+    """Generated kernels carry the elastic bearings (no spring-damper connectors left, the analytic Jacobian
+    includes them): the same motion as the readable path, whose bearings are Exudyn's connectors, within
+    Newton's tolerance, and the same bearing forces within 1e-6 of the largest."""
+    mbs_c, items_c, _ = run_stage()
+    mbs_k, items_k, _ = run_stage(kernels="python")
+    assert items_k.extra["kernels"] is not None and items_k.extra["bearing_connectors"] == {}
+    assert sorted(items_k.extra["kernel_bearings"]) == ["carrier", "planet", "ring", "sun"]
+    assert len(items_c.extra["bearing_connectors"]) == 7 and items_c.extra["kernel_bearings"] == {}
+    _, qc, vc = items_c.node_states(mbs_c)
+    _, qk, vk = items_k.node_states(mbs_k)
+    translations = [j for j in range(qc.shape[1]) if j % 3 != 2]
+    scale = np.abs(qc[:, translations]).max()
+    assert scale > 1e-7  # the members do move on their bearings
+    np.testing.assert_allclose(qk[:, translations], qc[:, translations], rtol=0, atol=1e-5 * scale)
+    np.testing.assert_allclose(qk[:, 2::3], qc[:, 2::3], rtol=0, atol=1e-9)
+    fc, fk = bearing_series(items_c.gearbox, qc, vc), bearing_series(items_k.gearbox, qk, vk)
+    peak = max(np.abs(values).max() for name, values in fc.items() if name.startswith("F_"))  # the pins' ~500 N
+    for name, values in fc.items():
+        if name.startswith("F_"):  # (the central members' forces cancel to ~1e-9 N: equally spaced planets)
+            np.testing.assert_allclose(fk[name], values, rtol=0, atol=1e-6 * peak, err_msg=name)
+
+
+def test_the_kernel_bearing_jacobian_is_the_force_derivative():
+    """The planar kernel's J (stiffness part, f_ode2 = 1, f_ode2_t = 0) against −∂Q/∂q by central differences
+    at a displaced state, over the bearing terms: the difference of the kernels with and without bearings."""
+    from mbs_models import kernels as _kernels
+    mbs, items, _ = run_stage(kernels="python", steps=10)
+    desc = items.law.description(fidelity="planar")
+    desc["ring_body"] = True
+    with_b = dict(desc, bearings={m: list(v) for m, v in items.extra["kernel_bearings"].items()})
+    kb, k0 = _kernels.compile_kernels(with_b, "python"), _kernels.compile_kernels(desc, "python")
+    _, q, v = items.node_states(mbs)
+    rng = np.random.default_rng(7)
+    q0 = q[-1] + 1e-6 * rng.standard_normal(q.shape[1])
+    v0 = v[-1]
+
+    def bearing_force(x):
+        return np.array(kb.evaluate_force(0.0, x, v0)) - np.array(k0.evaluate_force(0.0, x, v0))
+    size = q0.size
+    numeric = np.zeros((size, size))
+    for j in range(size):
+        h = 1e-9 if j % 3 != 2 else 1e-8
+        e = np.zeros(size)
+        e[j] = h
+        numeric[:, j] = -(bearing_force(q0 + e) - bearing_force(q0 - e)) / (2 * h)
+    def stiffness(kern):  # the planar Jacobian's call (mbs_models.kernel_functions.exudyn_pair_functions)
+        matrix = np.zeros((size, size))
+        kern.jacobian(0.0, *map(float, q0), *map(float, v0), 1.0, 0.0, *kern.force_arguments, matrix)
+        return matrix
+    analytic = stiffness(kb) - stiffness(k0)
+    k_pin = items.gearbox.supports.planet.stiffness
+    # exact, the geometric term F ∂²d/∂θ_c² and the damper's c ∂ḋ/∂θ_c included (the differences' rounding:
+    # ~1e-6 of k a²)
+    np.testing.assert_allclose(analytic, numeric, rtol=0, atol=1e-5 * k_pin * items.gearbox.centre_distance ** 2)
+    assert np.abs(analytic).max() >= k_pin
