@@ -19,7 +19,7 @@ import exudyn.itemInterface as eii
 from electrical.steady_state import SteadyState, initial_fluxes
 from mbs_models.faults import chain_fault_modifiers
 from mbs_models.gearbox import GearboxItems, add_gearbox, add_rotor_behind_shaft, as_chain, model_of
-from mbs_models.planar import planar_model
+from mbs_models.planar import note_planar_build, planar_model
 from mbs_models.shaft import ShaftItems
 from mbs_models.validation import ParameterError
 
@@ -161,6 +161,8 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
                         analytic_jacobian=fast, modifiers=mesh_modifiers or None, kernels=kernels,
                         stiffness=None if protocol.stiffness == "constant" else mesh_stiffness)
     models = items.models
+    if planar is not None:  # what the build did with the bearings (the run's metadata)
+        planar = note_planar_build(planar, items.stages)
     rotor_node, rotor_marker, shaft_items, rotor_sensors = items.output_node, items.output_marker, None, None
     if shaft is not None:
         # the rotor follows the output's convention: a deviation from the same Ω t with a reference motion, so

@@ -246,7 +246,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
             metadata[key] = {f"s{k}.{name}": v for k, meta in enumerate(stage_meta, start=1)
                              for name, v in meta.get(key, {}).items()}
         for key in ("load_sharing", "load_sharing_factor", "waveform", "mesh_law_healthy", "bearing_force_N",
-                    "rigid_bearings"):
+                    "rigid_bearings", "reaction_force_N"):
             values = {f"s{k}": meta[key] for k, meta in enumerate(stage_meta, start=1) if key in meta}
             if values:
                 metadata[key] = values

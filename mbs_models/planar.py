@@ -341,6 +341,73 @@ def planar_model(models, reduce: bool = True) -> dict:
                       else "an elastic bearing: every member carries x, y and its rotation"}
 
 
+def rigid_support_reactions(gearbox: GearboxParameters, law: StageMeshLaw, t: np.ndarray, angles: np.ndarray,
+                            speeds: np.ndarray, force_sp: np.ndarray, force_rp: np.ndarray) -> dict[str, np.ndarray]:
+    """The rigid supports' reactions [N] of a stage whose supports are all rigid, from the mesh forces'
+    balance: ``F_reaction_<member>_x``, ``_y`` for the sun, the carrier, every planet's pin and the ring, in
+    the elastic bearings' convention (:func:`bearing_series`: the force the member puts on its support, the
+    k → ∞ limit of a bearing's F = k d + c ḋ).
+
+    t [s], angles [rad], speeds [rad/s]: (samples, members) in the stage's member order [sun, carrier,
+    planets, (ring)]; force_sp, force_rp [N]: (samples, N) the mesh forces. A planet on its rigid pin moves
+    with the pin point p = a (cos Ψ, sin Ψ), Ψ = θ_c + ψ_i, so m_p p̈ = −F_sp g_sp − F_rp g_rp − F_pin with the
+    in-plane gradients g of the planar deflections (:func:`mbs_models.kinematics.planar_mesh_deflections` at
+    zero translation: the mesh forces' lines of action) and p̈ = a α_c (−sin Ψ, cos Ψ) − a ω_c² (cos Ψ, sin Ψ)
+    (α_c from the recorded ω_c): F_pin = −m_p p̈ − F_sp g_sp − F_rp g_rp. The centred members do not
+    accelerate: the sun's F = Σ F_sp g_sp(x_s, y_s), the ring's Σ F_rp g_rp(x_r, y_r), and the carrier's
+    −Σ F_pin (the planets push their pins along F_pin; the carrier's bearing holds the sum)."""
+    from .kinematics import planar_mesh_deflections
+    n, a = gearbox.number_of_planets, gearbox.centre_distance
+    m_p = stage_inertia(gearbox).mass_planet
+    zero = np.zeros(angles.shape[0])
+    ths, thc, wc = angles[:, 0], angles[:, 1], speeds[:, 1]
+    thr = angles[:, 2 + n] if angles.shape[1] > 2 + n else zero
+    alpha_c = np.gradient(wc, t)
+    out = {name: zero.copy() for name in ("sun_x", "sun_y", "carrier_x", "carrier_y", "ring_x", "ring_y")}
+    for i, psi in enumerate(law.planet_angles):
+        _, g_sp, _, g_rp = planar_mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, a, psi,
+                                                   law.pressure_angle_sp, law.pressure_angle_rp, (zero, zero, ths),
+                                                   thc, (zero, zero, angles[:, 2 + i]), (zero, zero, thr),
+                                                   cos=np.cos, sin=np.sin)
+        fs, fr = force_sp[:, i], force_rp[:, i]
+        c, s = np.cos(thc + psi), np.sin(thc + psi)
+        acc_x = a * (-alpha_c * s - wc ** 2 * c)
+        acc_y = a * (alpha_c * c - wc ** 2 * s)
+        pin_x = -m_p * acc_x - fs * g_sp[4] - fr * g_rp[1]
+        pin_y = -m_p * acc_y - fs * g_sp[5] - fr * g_rp[2]
+        out[f"planet{i}_x"], out[f"planet{i}_y"] = pin_x, pin_y
+        out["sun_x"] += fs * g_sp[0]
+        out["sun_y"] += fs * g_sp[1]
+        out["ring_x"] += fr * g_rp[4]
+        out["ring_y"] += fr * g_rp[5]
+        out["carrier_x"] -= pin_x
+        out["carrier_y"] -= pin_y
+    order = ["sun", "carrier"] + [f"planet{i}" for i in range(n)] + ["ring"]
+    return {f"F_reaction_{member}_{axis}": out[f"{member}_{axis}"] for member in order for axis in "xy"}
+
+
+def note_planar_build(description: dict, stages) -> dict:
+    """``description`` (:func:`planar_model`) completed by what the build of the stages' items ``stages`` did:
+    ``elastic_bearings`` {"mesh_kernel": [members], "connectors": [members]} (the bearings a generated planar
+    kernel carries, and those that are Exudyn spring-dampers of their own). A reduced build's planetary
+    stages are marked (``items.extra['planar_reduced']``): their record adds the rigid pins' reactions
+    (:func:`rigid_pin_reactions`)."""
+    stages = list(stages)
+    prefix = (lambda k: f"s{k}.") if len(stages) > 1 else (lambda k: "")
+    in_kernel, connectors = [], []
+    for k, items in enumerate(stages, start=1):
+        extra = getattr(items, "extra", {})
+        if description["model"] == "torsional":
+            extra["planar_reduced"] = True
+        for member in extra.get("kernel_bearings", {}):
+            if member == "planet":
+                in_kernel += [f"{prefix(k)}planet{i}" for i in range(len(items.node_planets))]
+            else:
+                in_kernel.append(prefix(k) + member)
+        connectors += [prefix(k) + member for member in extra.get("bearing_connectors", {})]
+    return dict(description, elastic_bearings={"mesh_kernel": in_kernel, "connectors": connectors})
+
+
 def planar_linear_solver(simulation_settings) -> None:
     """Set Eigen's dense LU (partial pivoting, ``exu.LinearSolverType.EigenDense``) as the linear solver of a run
     with planar stages, instead of Exudyn's default EXUdense, which inverts the matrix.

@@ -292,11 +292,13 @@ class PlanetaryModel:
 
         Series [SI]: ``theta_<member>``, ``omega_<member>`` (absolute), ``delta_sp<i>``, ``delta_rp<i>``
         (δ − e [m]), ``F_sp<i>``, ``F_rp<i>`` [N], the elastic bearings' ``F_bearing_<member>_x`` ... (from the
-        node coordinates: :func:`mbs_models.planar.bearing_series`; ``bearing_sensors`` is not read) and the
+        node coordinates: :func:`mbs_models.planar.bearing_series`; ``bearing_sensors`` is not read), in a planar
+        run reduced to the rotations the rigid supports' reactions ``F_reaction_<member>_x`` ...
+        (:func:`mbs_models.planar.rigid_support_reactions`) and the
         meshes' damping power ``P_mesh_damping`` = Σ c δ̇² [W] (with elastic bearings). Metadata over the record
         (solver samples ``first`` ..): min and mean mesh forces, each planet's share of the load and the
         load-sharing factor (:func:`load_sharing`)."""
-        _, angles, speeds = items.coordinates(mbs)
+        t, angles, speeds = items.coordinates(mbs)
         history = items.mesh_history(mbs)
         series: dict[str, np.ndarray] = {}
         for k, name in enumerate(self.member_names(items)):
@@ -313,6 +315,12 @@ class PlanetaryModel:
             _, q, v = items.node_states(mbs)
             bearings = bearing_series(self.gb, q, v)
         series.update(bearings)
+        reactions = {}
+        if items.extra.get("planar_reduced"):  # a planar run in minimal coordinates: its rigid supports' reactions
+            from .planar import rigid_support_reactions
+            reactions = rigid_support_reactions(self.gb, items.law, t, angles, speeds, history.force_sp,
+                                                history.force_rp)
+            series.update(reactions)
         if bearings:
             law = items.law
             series["P_mesh_damping"] = (
@@ -328,6 +336,10 @@ class PlanetaryModel:
                 | {f"rp{i}": float(history.force_rp[rec, i].mean()) for i in range(n)},
                 "load_sharing": [None if math.isnan(x) else x for x in shares], "load_sharing_factor": lsf,
                 "waveform": items.law.waveform, "mesh_law_healthy": items.law.healthy}
+        if reactions:
+            meta["reaction_force_N"] = {
+                name[len("F_reaction_"):]: {"min": float(values[rec].min()), "max": float(values[rec].max())}
+                for name, values in reactions.items()}
         if bearings:
             meta["bearing_force_N"] = {
                 name[len("F_bearing_"):]: {"min": float(values[rec].min()), "max": float(values[rec].max())}

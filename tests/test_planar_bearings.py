@@ -127,3 +127,66 @@ def test_the_kernel_bearing_jacobian_is_the_force_derivative():
     # ~1e-6 of k a²)
     np.testing.assert_allclose(analytic, numeric, rtol=0, atol=1e-5 * k_pin * items.gearbox.centre_distance ** 2)
     assert np.abs(analytic).max() >= k_pin
+
+
+def test_rigid_support_reactions_are_the_joints_reaction_forces():
+    """The rigid pins' reactions from the mesh forces' balance and the planet's centripetal and tangential
+    inertia (mbs_models.planar.rigid_support_reactions) against the Lagrange multipliers of the constrained
+    planar stage's ObjectJointRevolute2D: equal on average to 1e-5 of the peak, and within 1 % of the peak at
+    every step (generalized-α's multipliers carry its algorithmic accelerations: measured 0.6 %)."""
+    from coupling.presets import get_preset
+    from mbs_models.planar import rigid_support_reactions
+    gearbox = get_preset("daneshi_far_2012").gearbox
+    mbs = exu.SystemContainer().AddSystem()
+    items = add_planetary_stage(mbs, gearbox, fidelity="planar", sun_extra_inertia=0.43, initial_carrier_speed=WC,
+                                preload_carrier_torque=TC, mesh_sensors="none")
+    rs, rr = gearbox.sun.base_radius, gearbox.ring.base_radius
+    mbs.AddLoad(LoadCoordinate(markerNumber=items.marker_carrier, load=TC))
+    mbs.AddLoad(LoadCoordinate(markerNumber=items.marker_sun, load=-TC * rs / (rs + rr)))
+    joints = [c for c in items.support_connectors if mbs.GetObject(c)["objectType"] == "JointRevolute2D"]
+    assert len(joints) == gearbox.number_of_planets
+    sensors = [mbs.AddSensor(SensorObject(objectNumber=c, outputVariableType=exu.OutputVariableType.Force,
+                                          storeInternal=True, writeToFile=False)) for c in joints]
+    mbs.Assemble()
+    mbs.SolveDynamic(default_simulation_settings(STEP, 400 * STEP))
+    t, angles, speeds = items.coordinates(mbs)
+    history = items.mesh_history(mbs)
+    reactions = rigid_support_reactions(gearbox, items.law, t, angles, speeds, history.force_sp, history.force_rp)
+    for i, sensor in enumerate(sensors):
+        stored = np.asarray(mbs.GetSensorStoredData(sensor))
+        for axis, column in (("x", 1), ("y", 2)):
+            exudyn_force, ours = stored[5:, column], reactions[f"F_reaction_planet{i}_{axis}"][5:]
+            peak = np.abs(exudyn_force).max()
+            assert peak > 100.0
+            assert abs(np.mean(ours - exudyn_force)) < 1e-5 * peak, (i, axis)
+            np.testing.assert_allclose(ours, exudyn_force, rtol=0, atol=0.01 * peak)
+    # equally spaced planets: the central members' reactions cancel
+    for member in ("sun", "carrier", "ring"):
+        assert np.abs(reactions[f"F_reaction_{member}_x"]).max() < 1e-6 * peak
+
+
+def test_the_drive_train_line_table_is_the_one_with_bearing_connectors(monkeypatch):
+    """examples/planar_bearings.toml at full load (fast profile, 0.2 s + 1 s): the run with its bearings in the
+    mesh kernel and their series from the coordinates against the same run with the bearings as Exudyn
+    spring-dampers (as planar runs were built before): line tables within 0.01 dB (measured 7e-5 dB), pin
+    forces within 1e-5 of their peak (measured 1e-7); the metadata says where the bearings were."""
+    import mbs_models.stage as stage_module
+    from coupling.protocol import RunProtocol
+    from coupling.run import run_drivetrain
+    params = load_config(PLANAR_BEARINGS)
+    protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast")
+    kernel = run_drivetrain(params, protocol)
+    monkeypatch.setattr(stage_module, "planar_kernels_available", lambda *args: False)
+    connectors = run_drivetrain(params, protocol)
+    members = ["sun", "carrier", "planet0", "planet1", "planet2", "planet3", "ring"]
+    assert kernel.metadata["planar_model"]["elastic_bearings"] == {"mesh_kernel": members, "connectors": []}
+    assert connectors.metadata["planar_model"]["elastic_bearings"] == {"mesh_kernel": [], "connectors": members}
+    assert len(kernel.lines) == len(connectors.lines) >= 11
+    for a, b in zip(connectors.lines, kernel.lines):
+        assert (a.signal, a.name) == (b.signal, b.name)
+        assert b.level_db == pytest.approx(a.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
+    peak = np.abs(connectors.series["F_bearing_planet0_x"]).max()
+    assert peak > 100.0
+    for name, values in connectors.series.items():
+        if name.startswith("F_bearing_"):
+            np.testing.assert_allclose(kernel.series[name], values, rtol=0, atol=1e-5 * peak, err_msg=name)

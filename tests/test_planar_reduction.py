@@ -72,6 +72,23 @@ def test_the_reduced_run_gives_the_constrained_model_line_table(paper_runs):
                                atol=1e-3 * np.abs(unreduced.series["F_sp0"]).max())
 
 
+def test_the_reduced_run_reports_the_rigid_pins_reactions(paper_runs):
+    """F_reaction_planet<i>_x, _y (the force a planet puts on its pin): their tangential part balances the
+    carrier torque on average, N a F_t = −T_c (the pins hold the carrier back), and their radial part holds
+    the meshes' radial push and the centripetal force m_p a ω_c²."""
+    _, reduced, _ = paper_runs
+    s, gb = reduced.series, get_preset("daneshi_far_2012").gearbox
+    n, a = gb.number_of_planets, gb.centre_distance
+    t_c = reduced.metadata["start"]["carrier_torque_Nm"]
+    theta_c = s["theta_carrier"]
+    for i, psi in enumerate(gb.planet_angles):
+        fx, fy = s[f"F_reaction_planet{i}_x"], s[f"F_reaction_planet{i}_y"]
+        tangential = -fx * np.sin(theta_c + psi) + fy * np.cos(theta_c + psi)
+        assert np.mean(tangential) == pytest.approx(-t_c / (n * a), rel=0.01)
+        assert f"planet{i}_x" in reduced.metadata["reaction_force_N"]
+    assert reduced.metadata["series_units"]["F_reaction_planet0_x"] == "N"
+
+
 def test_the_modes_are_the_reduced_model_and_the_constrained_one():
     """The constrained planar stage's modes (Exudyn's mass and stiffness projected on its constraints) equal
     an eigenproblem of the rotations assembled by hand: J_c + N m_p a² on the carrier (the planets'
