@@ -14,8 +14,9 @@ body replayed alone on recorded inputs; stand-ins for single parts (a second con
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
 with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU; a stage whose
 supports are all rigid built unreduced, its rigid supports as constraints, instead of in minimal coordinates
-(mbs_models.planar.planar_model)); Exudyn's own
-solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
+(mbs_models.planar.planar_model); the elastic bearings as Exudyn spring-damper connectors instead of in the
+mesh kernel, and those connectors with a force and a deflection sensor each, as planar runs had them before);
+Exudyn's own solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
 T_em went into its kernel and the LU replaced the inverse ('as before'), in the same rounds.
 
     python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json] [--config FILE]
@@ -128,9 +129,22 @@ def _twin_connector(mbs, items) -> None:
                                     jacobianUserFunction=jacobian))
 
 
+def _bearing_connector_sensors(model, mbs, items) -> dict:
+    """A force and a deflection SensorObject on every elastic bearing connector, stored every step: how planar
+    runs recorded their bearings before the series came from the node coordinates."""
+    from exudyn.itemInterface import SensorObject
+    return {member: tuple(tuple(int(mbs.AddSensor(SensorObject(objectNumber=c, outputVariableType=kind,
+                                                               storeInternal=True, writeToFile=False)))
+                                for kind in (exu.OutputVariableType.Force, exu.OutputVariableType.Displacement))
+                          for c in connectors)
+            for member, connectors in items.extra.get("bearing_connectors", {}).items()}
+
+
 SPLIT_VARIANTS = {
     "full": None,
     "unreduced: rigid supports as constraints": "unreduced",
+    "bearings as connectors": "connectors",
+    "as before: bearing connectors and sensors": "sensed",
     "twin connector (zero stand-ins)": _twin_connector,
     "bearings 1e12 N/m springs": "springs",
     "sparse LU (pattern reused)": "sparse",
@@ -181,8 +195,14 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
     run_module.planar_linear_solver = linear_solver
     if change not in (None, "unreduced"):  # a stand-in's run need not keep the operating point: its timing is what counts
         run_module.check_steady_start = lambda *args: None
+    import mbs_models.stage as stage_module
     from mbs_models.stage_planetary import PlanetaryModel
-    can_fuse = PlanetaryModel.can_fuse_output_torque
+    can_fuse, record_sensors = PlanetaryModel.can_fuse_output_torque, PlanetaryModel.add_record_sensors
+    kernels_available = stage_module.planar_kernels_available
+    if change in ("connectors", "sensed"):  # the elastic bearings as Exudyn spring-dampers, not in the kernel
+        stage_module.planar_kernels_available = lambda *args: False
+    if change == "sensed":  # and a force and a deflection sensor on each, stored every step (planar runs before)
+        PlanetaryModel.add_record_sensors = _bearing_connector_sensors
     if change in ("load", "before"):  # T_em as the generator's LoadCoordinate, as planar runs had it before
         PlanetaryModel.can_fuse_output_torque = lambda self, items: items.fidelity == "torsional" and can_fuse(
             self, items)
@@ -194,7 +214,8 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
     finally:
         run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
         run_module.planar_linear_solver = planar_solver
-        PlanetaryModel.can_fuse_output_torque = can_fuse
+        PlanetaryModel.can_fuse_output_torque, PlanetaryModel.add_record_sensors = can_fuse, record_sensors
+        stage_module.planar_kernels_available = kernels_available
     st = result.metadata["solver_statistics"]
     steps = st["steps"]
     return {"us_per_step": 1e6 * st["solve_wall_s"] / steps, "newton_per_step": st["newton_iterations"] / steps,
