@@ -75,22 +75,8 @@ class PlanetaryStageItems:
         return (self.node_sun, self.node_carrier, *self.node_planets, *ring)
 
     def coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order.
-        Read once per solved ``mbs`` (the post-processing asks for them several times: 0.1 s a read on a full
-        case); ``mbs.systemData.GetTime()`` tells a later solve apart."""
-        if not self.sensor_angles:
-            raise ParameterError("node_sensors", False, "the stage was built without node sensors")
-        stamp = (id(mbs), float(mbs.systemData.GetTime()))
-        cached = self.extra.get("_coordinates")
-        if cached is not None and cached[0] == stamp:
-            return cached[1]
-        out = self._read_coordinates(mbs)
-        self.extra["_coordinates"] = (stamp, out)
-        return out
-
-    def _read_coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        angles = [mbs.GetSensorStoredData(s) for s in self.sensor_angles]
-        speeds = [mbs.GetSensorStoredData(s) for s in self.sensor_speeds]
+        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order."""
+        angles, speeds = self._recorded(mbs)
         col = -1  # planar nodes store (x, y, θ): the rotation is the last column
         t = angles[0][:, 0]
         q = np.column_stack([a[:, col] for a in angles])
@@ -102,19 +88,23 @@ class PlanetaryStageItems:
 
     def node_states(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(time [s], q, q̇) of every coordinate of the members' nodes as the node sensors recorded them,
-        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ. Read once per
-        solved ``mbs`` (as :meth:`coordinates`)."""
+        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ."""
+        angles, speeds = self._recorded(mbs)
+        return angles[0][:, 0], np.column_stack([a[:, 1:] for a in angles]), np.column_stack([v[:, 1:] for v in speeds])
+
+    def _recorded(self, mbs) -> tuple[list, list]:
+        """The node sensors' stored data (angle sensors, speed sensors), read once per solved ``mbs`` (the
+        post-processing asks several times: 0.1 s a read on a full case); ``mbs.systemData.GetTime()`` tells
+        a later solve apart."""
         if not self.sensor_angles:
             raise ParameterError("node_sensors", False, "the stage was built without node sensors")
         stamp = (id(mbs), float(mbs.systemData.GetTime()))
-        cached = self.extra.get("_node_states")
+        cached = self.extra.get("_recorded")
         if cached is not None and cached[0] == stamp:
             return cached[1]
-        angles = [mbs.GetSensorStoredData(s) for s in self.sensor_angles]
-        q = np.column_stack([a[:, 1:] for a in angles])
-        w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:] for s in self.sensor_speeds])
-        out = (angles[0][:, 0], q, w)
-        self.extra["_node_states"] = (stamp, out)
+        out = ([mbs.GetSensorStoredData(s) for s in self.sensor_angles],
+               [mbs.GetSensorStoredData(s) for s in self.sensor_speeds])
+        self.extra["_recorded"] = (stamp, out)
         return out
 
     def absolute(self, t: float, coordinate: float, velocity: float, index: int) -> tuple[float, float]:
