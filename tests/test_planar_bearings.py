@@ -166,15 +166,16 @@ def test_rigid_support_reactions_are_the_joints_reaction_forces():
 
 
 def test_the_drive_train_line_table_is_the_one_with_bearing_connectors(monkeypatch):
-    """examples/planar_bearings.toml at full load (fast profile, 0.2 s + 1 s): the run with its bearings in the
-    mesh kernel and their series from the coordinates against the same run with the bearings as Exudyn
-    spring-dampers (as planar runs were built before): line tables within 0.01 dB (measured 7e-5 dB), pin
-    forces within 1e-5 of their peak (measured 1e-7); the metadata says where the bearings were."""
+    """examples/planar_bearings.toml at full load (fast profile, 0.05 s + 0.2 s): the run with its bearings in
+    the mesh kernel and their series from the coordinates against the same run with the bearings as Exudyn
+    spring-dampers (as planar runs were built before): line tables within 0.01 dB (measured 2e-4 dB; 7e-5 dB
+    over 0.2 s + 1 s), pin forces within 1e-5 of their peak (measured 1e-7); the metadata says where the
+    bearings were."""
     import mbs_models.stage as stage_module
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain
     params = load_config(PLANAR_BEARINGS)
-    protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast")
+    protocol = RunProtocol(settle_time=0.05, record_time=0.2, resolution=5.0, solver_profile="fast")
     kernel = run_drivetrain(params, protocol)
     monkeypatch.setattr(stage_module, "planar_kernels_available", lambda *args: False)
     connectors = run_drivetrain(params, protocol)

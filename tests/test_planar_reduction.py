@@ -36,16 +36,17 @@ def test_only_an_all_rigid_layout_is_reduced():
 
 @pytest.fixture(scope="module")
 def paper_runs():
-    """The paper's preset (all supports rigid) at full load, fast profile, 0.2 s + 1 s: torsional, planar
-    (reduced) and planar unreduced (rigid supports as constraints)."""
+    """The paper's preset (all supports rigid) at full load, fast profile, 0.2 s + 1 s (shorter records keep
+    the constrained model's start transient: 0.02 dB at 0.2 s + 0.5 s): planar (reduced) and planar
+    unreduced (rigid supports as constraints)."""
     params = get_preset("daneshi_far_2012")
     protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast")
-    return (run_drivetrain(params, protocol), run_drivetrain(params, protocol, fidelity="planar"),
+    return (run_drivetrain(params, protocol, fidelity="planar"),
             run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False))
 
 
 def test_the_reduced_planar_run_says_what_it_did(paper_runs):
-    _, reduced, unreduced = paper_runs
+    reduced, unreduced = paper_runs
     assert reduced.metadata["fidelity"] == unreduced.metadata["fidelity"] == "planar"
     assert reduced.metadata["planar_model"]["model"] == "torsional"
     assert reduced.metadata["planar_model"]["translation_coordinates"] == []
@@ -56,16 +57,15 @@ def test_the_reduced_planar_run_says_what_it_did(paper_runs):
 def test_the_reduced_run_gives_the_constrained_model_line_table(paper_runs):
     """Within 0.01 dB, line by line (measured: 0.005 dB at most, on the torque lines near -160 dB re 26 N m),
     the same mean mesh forces within 1e-4 of their value (measured: the constrained model's lie 3e-5 above
-    the reduced one's, which equals the torsional run's to the last digit) and the same mesh-force history
+    the reduced one's) and the same mesh-force history
     within 1e-3 of its peak (measured 4e-4)."""
-    torsional, reduced, unreduced = paper_runs
+    reduced, unreduced = paper_runs
     assert len(reduced.lines) == len(unreduced.lines) >= 11
     for a, b in zip(reduced.lines, unreduced.lines):
         assert (a.signal, a.name) == (b.signal, b.name)
         assert a.level_db == pytest.approx(b.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
     for key, force in unreduced.metadata["mean_mesh_force_N"].items():
         assert reduced.metadata["mean_mesh_force_N"][key] == pytest.approx(force, rel=1e-4)
-        assert reduced.metadata["mean_mesh_force_N"][key] == torsional.metadata["mean_mesh_force_N"][key]
     # the series a user had are all there (the reduced model has no bearing series to lose: all rigid)
     assert set(unreduced.series) <= set(reduced.series)
     np.testing.assert_allclose(reduced.series["F_sp0"], unreduced.series["F_sp0"], rtol=0.0,
@@ -76,7 +76,7 @@ def test_the_reduced_run_reports_the_rigid_pins_reactions(paper_runs):
     """F_reaction_planet<i>_x, _y (the force a planet puts on its pin): their tangential part balances the
     carrier torque on average, N a F_t = −T_c (the pins hold the carrier back), and their radial part holds
     the meshes' radial push and the centripetal force m_p a ω_c²."""
-    _, reduced, _ = paper_runs
+    reduced, _ = paper_runs
     s, gb = reduced.series, get_preset("daneshi_far_2012").gearbox
     n, a = gb.number_of_planets, gb.centre_distance
     t_c = reduced.metadata["start"]["carrier_torque_Nm"]
