@@ -50,11 +50,22 @@ def _stored(mbs, sensor: int) -> np.ndarray:
 
 
 def _decimate(x: np.ndarray, factor: int) -> np.ndarray:
-    """Low-pass filter (zero phase, FIR) and keep every ``factor``-th sample along axis 0."""
+    """Low-pass filter (zero phase, FIR of 20 × factor taps) and keep every ``factor``-th sample along axis 0.
+
+    Both ends are extended by their odd reflection (2 x_0 − x_k; filtfilt's 'odd' padding) over the filter's
+    length first: the FIR's own zero padding pulled the last samples of the record towards 0 (measured: 200 N
+    off a 500 N mean force on the last sample at 5 steps a sample; 0.009 N with the reflection)."""
     if factor == 1:
         return x
     import scipy.signal  # here, not at the top: 0.6 s of import that the default step (factor 1) never needs
-    return scipy.signal.decimate(x, factor, n=20 * factor, ftype="fir", axis=0, zero_phase=True)
+    taps = 20 * factor
+    pad = min(taps, x.shape[0] - 1)
+    pad -= pad % factor  # whole output samples, so that output k stays input k·factor
+    head = 2.0 * x[:1] - x[pad:0:-1]
+    tail = 2.0 * x[-1:] - x[-2:-pad - 2:-1]
+    y = scipy.signal.decimate(np.concatenate([head, x, tail], axis=0), factor, n=taps, ftype="fir", axis=0,
+                              zero_phase=True)
+    return y[pad // factor:][:-(-x.shape[0] // factor)]
 
 
 def line_specs(params: DrivetrainParameters, measured: list[dict[str, float]] | None = None,
@@ -198,11 +209,12 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
     higher: dict[str, float] = {}
     if protocol.current_order > 1:  # eq. (36) beyond first order, of each planetary stage's base lines
         for k, (model, speeds) in enumerate(zip(models, measured), start=1):
-            if hasattr(model, "frequencies"):
+            freqs = model.frequencies(speeds)  # None for a stage without eq. (25)'s set (a parallel pair)
+            if freqs is not None:
                 prefix = stage_prefix(chain, k)
-                first_order = current_line_frequencies(model.frequencies(speeds), grid.frequency, 1, prefix)
+                first_order = current_line_frequencies(freqs, grid.frequency, 1, prefix)
                 higher.update({name: f for name, f in current_line_frequencies(
-                    model.frequencies(speeds), grid.frequency, protocol.current_order, prefix).items()
+                    freqs, grid.frequency, protocol.current_order, prefix).items()
                     if name not in first_order})
     if fed:
         higher = {**higher, **circuit_current}
@@ -232,7 +244,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         metadata["start"] = {"speed_sun_rpm": items.start.speed * RPM, "torque_Nm": items.start.torque,
                              "carrier_torque_Nm": items.input_torque}
         metadata["mean_speed_rpm"] = {name: measured[0][name] * RPM for name in models[0].member_names(gearbox.stages[0])}
-        freqs = models[0].frequencies(measured[0]) if hasattr(models[0], "frequencies") else None
+        freqs = models[0].frequencies(measured[0])
         metadata["characteristic_frequencies_hz"] = (asdict(freqs) if freqs is not None else
                                                      {sp.name: sp.frequency_hz for sp in specs})
         metadata.update(meta)
