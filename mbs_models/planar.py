@@ -8,6 +8,12 @@ carrier on a rigid pin (ObjectJointRevolute2D) or a pin bearing (ObjectConnector
 the carrier's pin point and the planet centre). The ring is fixed (no body), or a body with its bearing and a
 torsional support (spring, or a constraint when only its bearing is elastic).
 
+On generated kernels the elastic bearings are no connectors of their own but terms of the mesh kernel
+(``bearings_in_kernel``); their series come from the node coordinates after the run (:func:`bearing_series`).
+A drive-train run of a stage whose supports are all rigid is built in minimal coordinates instead, the
+rotations alone (:func:`planar_model`, the k → ∞ limit), with its supports' reactions from the mesh forces'
+balance (:func:`rigid_support_reactions`).
+
 The meshes are one ObjectGenericODE2 over all nodes, whose user function evaluates
 :func:`mbs_models.kinematics.planar_mesh_deflections` (Lin and Parker 1999 with the torsional form's sign)
 and returns Q = −F ∂δ/∂q. Because the planets are bodies of their own, the carrier's inertia here is J_c

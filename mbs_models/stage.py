@@ -192,7 +192,9 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
         code, compiled by numba or run as plain Python; tests/test_kernels.py checks they equal the readable
         functions). A law with a user's stiffness function has no description and keeps the readable path;
         ``items.extra['kernels']`` holds the loaded kernels (None on the readable path). The planar
-        fidelity's connector takes the planar force kernel (its Jacobian stays numerical).
+        fidelity's connector takes the planar force kernel with its analytic Jacobian, and the stage's elastic
+        bearings go into that kernel instead of spring-damper connectors of their own
+        (:func:`mbs_models.planar.add_planar_stage` ``bearings_in_kernel``).
 
     Returns a :class:`PlanetaryStageItems`. Call ``mbs.Assemble()`` after adding the rest of the model.
     """
