@@ -69,7 +69,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
     """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`.
 
     bearings_in_kernel : the elastic bearings are no connectors of their own but part of the mesh kernel
-        (``items.extra['kernel_bearings']``, {member: (k, c)}; :func:`mbs_models.kernels._emit_planar_bearings`):
+        (``items.extra['kernel_bearings']``, {member: (k, c)}; :func:`mbs_models.kernel_bearings.emit_planar_bearings`):
         the caller then gives the connector its generated kernels. Measured on examples/planar_bearings.toml
         (ten spring-damper connectors), docs/model.md section 3."""
     import exudyn as exu
