@@ -381,6 +381,6 @@ def run_summary(result: RunResult) -> dict:
             "wall_s": result.metadata["wall_s"],
             "fidelity": result.metadata.get("fidelity", "torsional"),
             **{key: result.metadata[key] for key in WIND_SUMMARY_KEYS if key in result.metadata},
-            **({"bearing_force_N": result.metadata["bearing_force_N"]} if "bearing_force_N" in result.metadata
-               else {}),
+            **{key: result.metadata[key] for key in ("planar_model", "bearing_force_N", "reaction_force_N")
+               if key in result.metadata},
             **({"rotor_circuit": result.metadata["rotor_circuit"]} if "rotor_circuit" in result.metadata else {})}

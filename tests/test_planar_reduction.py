@@ -46,7 +46,11 @@ def paper_runs():
 
 
 def test_the_reduced_planar_run_says_what_it_did(paper_runs):
+    from coupling.run import run_summary
     reduced, unreduced = paper_runs
+    summary = run_summary(reduced)  # gearsig run --json
+    assert summary["fidelity"] == "planar" and summary["planar_model"] == reduced.metadata["planar_model"]
+    assert summary["reaction_force_N"] == reduced.metadata["reaction_force_N"]
     assert reduced.metadata["fidelity"] == unreduced.metadata["fidelity"] == "planar"
     assert reduced.metadata["planar_model"]["model"] == "torsional"
     assert reduced.metadata["planar_model"]["translation_coordinates"] == []
