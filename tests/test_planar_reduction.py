@@ -51,6 +51,9 @@ def test_the_reduced_planar_run_says_what_it_did(paper_runs):
     summary = run_summary(reduced)  # gearsig run --json
     assert summary["fidelity"] == "planar" and summary["planar_model"] == reduced.metadata["planar_model"]
     assert summary["reaction_force_N"] == reduced.metadata["reaction_force_N"]
+    from coupling.commands.run import line_table_text
+    assert "the run carried the rotations alone" in line_table_text(reduced, 26.0, 50.0)
+    assert "rotations alone" not in line_table_text(unreduced, 26.0, 50.0)
     assert reduced.metadata["fidelity"] == unreduced.metadata["fidelity"] == "planar"
     assert reduced.metadata["planar_model"]["model"] == "torsional"
     assert reduced.metadata["planar_model"]["translation_coordinates"] == []

@@ -172,7 +172,12 @@ def line_table_text(result, rated_torque: float, supply_hz: float) -> str:
     else:
         params_note = (f"mean speeds: sun {speeds['sun']:.2f} rpm, carrier {speeds['carrier']:.2f} rpm; "
                        f"mean T_em {meta['mean_torque_Nm']:.3f} N·m")
-    rows = [params_note, f"{'signal':<7} {'line':<16} {'Hz':>9} {'dB':>9} {'above floor':>12}"]
+    rows = [params_note]
+    planar = meta.get("planar_model")
+    if planar is not None and planar["model"] == "torsional":  # said, as the modes command says it
+        rows.append("planar: every bearing and pin is rigid, so no member translates: the run carried the rotations "
+                    "alone (the same model; metadata planar_model, pin reactions F_reaction_*)")
+    rows.append(f"{'signal':<7} {'line':<16} {'Hz':>9} {'dB':>9} {'above floor':>12}")
     for l in result.lines:
         note = "" if l.detected else f"  not detected (< {DETECTION_DB:g} dB)"
         if not l.resolved:
