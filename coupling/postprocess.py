@@ -227,16 +227,17 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
                                                           [sp for sp in specs if sp.group != "rotor_circuit"],
                                                           protocol.search_hz)
     rec = slice(first, None)
+    planar = getattr(items, "planar_model", None)  # how a planar run was built (mbs_models.planar.planar_model)
     metadata = {**provenance(params, protocol),
                 "mean_torque_Nm": float(np.mean(series["T_em"])),
                 "faults": [{"kind": type(f).KIND, **asdict(f)} for f in params.faults],
-                "fidelity": gearbox.stages[0].fidelity if items.planar_model is None else "planar",
+                "fidelity": gearbox.stages[0].fidelity if planar is None else "planar",
                 "stiffness": protocol.stiffness,
                 # the speed's spread over the record: std of the generator rotor's speed in % of its mean (the
                 # line table's predictions use the mean speeds)
                 "speed_spread_percent": float(100.0 * np.std(rotor_speed[rec]) / abs(np.mean(rotor_speed[rec])))}
-    if items.planar_model is not None:  # how the planar run was built (mbs_models.planar.planar_model)
-        metadata["planar_model"] = items.planar_model
+    if planar is not None:
+        metadata["planar_model"] = planar
     description = describe_chain(chain, measured[0]["input"], items.input_torque)
     metadata["stages"], metadata["ratio"] = description["stages"], description["ratio"]
     if alone:

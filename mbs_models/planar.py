@@ -395,16 +395,15 @@ def rigid_support_reactions(gearbox: GearboxParameters, law: StageMeshLaw, t: np
 def note_planar_build(description: dict, stages) -> dict:
     """``description`` (:func:`planar_model`) completed by what the build of the stages' items ``stages`` did:
     ``elastic_bearings`` {"mesh_kernel": [members], "connectors": [members]} (the bearings a generated planar
-    kernel carries, and those that are Exudyn spring-dampers of their own). A reduced build's planetary
-    stages are marked (``items.extra['planar_reduced']``): their record adds the rigid pins' reactions
-    (:func:`rigid_pin_reactions`)."""
+    kernel carries, and those that are Exudyn spring-dampers of their own). Every stage's items are marked
+    as a planar run's (``items.extra['planar_run']``, also when reduced to the rotations): a rigidly supported
+    stage's record adds its supports' reactions (:func:`rigid_support_reactions`)."""
     stages = list(stages)
     prefix = (lambda k: f"s{k}.") if len(stages) > 1 else (lambda k: "")
     in_kernel, connectors = [], []
     for k, items in enumerate(stages, start=1):
         extra = getattr(items, "extra", {})
-        if description["model"] == "torsional":
-            extra["planar_reduced"] = True
+        extra["planar_run"] = True
         for member in extra.get("kernel_bearings", {}):
             if member == "planet":
                 in_kernel += [f"{prefix(k)}planet{i}" for i in range(len(items.node_planets))]

@@ -250,8 +250,8 @@ class PlanetaryModel:
     def add_record_sensors(self, mbs, items) -> dict:
         """Sensors a run records beyond the node sensors: none. The elastic bearings' forces and deflections
         come from the node sensors after the run (:func:`mbs_models.planar.bearing_series`): a sensor on each
-        bearing connector, stored every step, cost the paper's four-planet planar run about 5 µs a step
-        (Exudyn's writeSolution timer, benchmarks/bench_stage.py --planar-split)."""
+        bearing connector, stored every step, cost examples/planar_bearings.toml's planar run about 5.7 µs a
+        step (benchmarks/bench_stage.py --planar-split, docs/model.md section 3.9)."""
         return {}
 
     # --------------------------------------------------------------------------- the record
@@ -302,7 +302,7 @@ class PlanetaryModel:
         Series [SI]: ``theta_<member>``, ``omega_<member>`` (absolute), ``delta_sp<i>``, ``delta_rp<i>``
         (δ − e [m]), ``F_sp<i>``, ``F_rp<i>`` [N], the elastic bearings' ``F_bearing_<member>_x`` ... (from the
         node coordinates: :func:`mbs_models.planar.bearing_series`; ``bearing_sensors`` is not read), in a planar
-        run reduced to the rotations the rigid supports' reactions ``F_reaction_<member>_x`` ...
+        run of a rigidly supported stage the supports' reactions ``F_reaction_<member>_x`` ...
         (:func:`mbs_models.planar.rigid_support_reactions`) and the
         meshes' damping power ``P_mesh_damping`` = Σ c δ̇² [W] (with elastic bearings). Metadata over the record
         (solver samples ``first`` ..): min and mean mesh forces, each planet's share of the load and the
@@ -325,7 +325,7 @@ class PlanetaryModel:
             bearings = bearing_series(self.gb, q, v)
         series.update(bearings)
         reactions = {}
-        if items.extra.get("planar_reduced"):  # a planar run in minimal coordinates: its rigid supports' reactions
+        if items.extra.get("planar_run") and self.rigidly_supported():  # its rigid supports' reactions
             from .planar import rigid_support_reactions
             reactions = rigid_support_reactions(self.gb, items.law, t, angles, speeds, history.force_sp,
                                                 history.force_rp)

@@ -73,8 +73,10 @@ def test_the_reduced_run_gives_the_constrained_model_line_table(paper_runs):
         assert a.level_db == pytest.approx(b.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
     for key, force in unreduced.metadata["mean_mesh_force_N"].items():
         assert reduced.metadata["mean_mesh_force_N"][key] == pytest.approx(force, rel=1e-4)
-    # the series a user had are all there (the reduced model has no bearing series to lose: all rigid)
-    assert set(unreduced.series) <= set(reduced.series)
+    # the same series (all rigid: no bearing series; both report the supports' reactions)
+    assert set(unreduced.series) == set(reduced.series)
+    np.testing.assert_allclose(reduced.series["F_reaction_planet0_x"], unreduced.series["F_reaction_planet0_x"],
+                               rtol=0.0, atol=1e-3 * np.abs(unreduced.series["F_reaction_planet0_x"]).max())
     np.testing.assert_allclose(reduced.series["F_sp0"], unreduced.series["F_sp0"], rtol=0.0,
                                atol=1e-3 * np.abs(unreduced.series["F_sp0"]).max())
 
