@@ -175,7 +175,8 @@ def test_the_drive_train_line_table_is_the_one_with_bearing_connectors(monkeypat
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain
     params = load_config(PLANAR_BEARINGS)
-    protocol = RunProtocol(settle_time=0.05, record_time=0.2, resolution=5.0, solver_profile="fast")
+    # the given 4e-5 s step (the step rule takes 8e-6 s for this file: five times the steps, the same question)
+    protocol = RunProtocol(settle_time=0.05, record_time=0.2, resolution=5.0, solver_profile="fast", step_rule="fixed")
     kernel = run_drivetrain(params, protocol)
     monkeypatch.setattr(stage_module, "planar_kernels_available", lambda *args: False)
     connectors = run_drivetrain(params, protocol)
