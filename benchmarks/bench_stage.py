@@ -14,7 +14,7 @@ body replayed alone on recorded inputs; stand-ins for single parts (a second con
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
 with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU; a stage whose
 supports are all rigid built unreduced, its rigid supports as constraints, instead of in minimal coordinates
-(mbs_models.planar.planar_model); the elastic bearings as Exudyn spring-damper connectors instead of in the
+(mbs_models.planar.planar_model; every stand-in runs unreduced); the elastic bearings as Exudyn spring-damper connectors instead of in the
 mesh kernel, and those connectors with a force and a deflection sensor each, as planar runs had them before);
 Exudyn's own solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
 T_em went into its kernel and the LU replaced the inverse ('as before'), in the same rounds.
@@ -209,8 +209,9 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
     try:
         protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
                                flux_equations=flux)
-        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity,
-                                           reduce_rigid_supports=change != "unreduced")
+        # only the full run is reduced to the rotations (a stage whose supports are all rigid): every stand-in
+        # acts on the planar build, so it runs unreduced
+        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity, reduce_rigid_supports=change is None)
     finally:
         run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
         run_module.planar_linear_solver = planar_solver
@@ -219,6 +220,7 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
     st = result.metadata["solver_statistics"]
     steps = st["steps"]
     return {"us_per_step": 1e6 * st["solve_wall_s"] / steps, "newton_per_step": st["newton_iterations"] / steps,
+            "built": result.metadata.get("planar_model", {}).get("model", fidelity),
             "jacobians_per_step": st["jacobian_updates"] / steps,
             "timers_us_per_step": {k: 1e6 * v / steps for k, v in timers.items()}}
 
@@ -332,6 +334,9 @@ def print_planar_split(split: dict) -> None:
         tors, full = cases["torsional full"], cases["planar full"]
         print(f"flux equations '{form}': planar {full['us_per_step']:.1f} µs/step against torsional "
               f"{tors['us_per_step']:.1f} ({full['us_per_step'] / tors['us_per_step']:.2f}x)")
+        if full.get("built") == "torsional":
+            print("  planar full runs in minimal coordinates (all supports rigid); the stand-ins act on the unreduced "
+                  "build: read their 'saved' against 'unreduced'")
         print(f"  {'case (best round)':<36} {'µs/step':>8} {'saved':>7} {'Newton':>7} {'Jac':>5} {'median':>7}")
         for name, r in cases.items():
             saved = full["us_per_step"] - r["us_per_step"] if name.startswith("planar") else float("nan")
