@@ -159,7 +159,8 @@ def add_drivetrain(mbs: exu.MainSystem, params: DrivetrainParameters, protocol: 
                         output_extra_inertia=gen.rotor_inertia if shaft is None else 0.0,
                         waveform=mesh_waveform(params, protocol), reference_motion=reference_motion,
                         analytic_jacobian=fast, modifiers=mesh_modifiers or None, kernels=kernels,
-                        stiffness=None if protocol.stiffness == "constant" else mesh_stiffness)
+                        stiffness=None if protocol.stiffness == "constant" else mesh_stiffness,
+                        minimal_coordinates=planar is not None and reduce_rigid_supports)
     models = items.models
     if planar is not None:  # what the build did with the bearings (the run's metadata)
         planar = note_planar_build(planar, items.stages)

@@ -215,7 +215,8 @@ def add_gearbox(mbs, chain: GearboxChain | GearboxParameters, fidelity: str = "t
                 transmission_error: bool = True, damping: bool = True, node_sensors: bool = True,
                 reference_motion: bool = False, analytic_jacobian: bool = False,
                 ground: tuple[int, int] | None = None, name: str = "gearbox",
-                modifiers: dict | None = None, kernels: str | None = None, stiffness=None) -> GearboxItems:
+                modifiers: dict | None = None, kernels: str | None = None, stiffness=None,
+                minimal_coordinates: bool = False) -> GearboxItems:
     """Add a chain of stages with their shafts to ``mbs``, one ground for all, started in the steady state
     of ``input_torque`` [N·m] on the first stage's input at ``input_speed`` [rad/s] (rigid motion plus the
     static mesh deflections and shaft twists of :func:`chain_static_state`).
@@ -231,6 +232,8 @@ def add_gearbox(mbs, chain: GearboxChain | GearboxParameters, fidelity: str = "t
     kernels : the stages' kernel choice (None, 'numba', 'python', 'auto'; the stage builders)
     stiffness : a user's mesh stiffness law for every stage (a callable k(x) or a stiffness object;
         :func:`mbs_models.stage.add_planetary_stage`)
+    minimal_coordinates : planar planetary stages whose carrier and pins are rigid carry the carrier's and the
+        planets' rotations alone (:mod:`mbs_models.planar_minimal`)
     Returns :class:`GearboxItems`; items per stage as ``items.stage_1``, ``items.stage_2``, ...
     Call ``mbs.Assemble()`` after adding the rest (drive, generator).
     """
@@ -257,6 +260,8 @@ def add_gearbox(mbs, chain: GearboxChain | GearboxParameters, fidelity: str = "t
         options["kernels"] = kernels
     if stiffness is not None:
         options["stiffness"] = stiffness
+    if minimal_coordinates:  # planar stages whose supports allow it (mbs_models.planar_minimal)
+        options["minimal_coordinates"] = True
     items_all, couplings = [], []
     prev = None  # (node, marker, angle) of the previous output, and its shaft
     last = len(chain.stages) - 1

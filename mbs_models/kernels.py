@@ -49,6 +49,7 @@ from .codegen import literal as _lit
 from .codegen import merge as _merge
 from . import flux_trapezoid as _flux_trapezoid
 from .kernel_bearings import emit_planar_bearings
+from .kernel_planar_minimal import emit_planar_minimal, minimal_indices, minimal_size
 from .kernel_cache import (AUTO_ENVIRONMENT, BACKENDS, KERNEL_CHOICES, cache_directory, load_source,  # noqa: F401
                            numba_available, resolve_backend)
 from .kernel_laws import (MODIFIER_KINDS, SHAPE_KINDS, SUN_TORQUE_KINDS, WAVEFORM_KINDS,  # noqa: F401
@@ -253,7 +254,7 @@ def planar_force_source(desc: dict, name: str = "force") -> str:
     w = _Writer(tables)
     forces = _emit_planar(w, desc, forces=True, jacobian=False)
     if torque:
-        w(f"Q2 += {_emit_sun_torque(w, torque, 'q2')}")
+        w(f"Q{planar_sun_rotation(desc)} += {_emit_sun_torque(w, torque, f'q{planar_sun_rotation(desc)}')}")
     w("return (" + ", ".join(forces) + ",)")
     args = ["t"] + [f"q{j}" for j in range(size)] + [f"v{j}" for j in range(size)] + (list(_FLUX_ARGS) if torque else []) \
         + list(runtime_arguments(desc))
@@ -278,14 +279,26 @@ def planar_jacobian_source(desc: dict, name: str = "jacobian") -> str:
 
 
 def _planar_size(desc: dict) -> int:
+    if desc.get("layout"):  # minimal coordinates (mbs_models.kernel_planar_minimal)
+        return minimal_size(desc)
     n = int(desc["planets"])
     return 3 * (3 + n) if desc.get("ring_body", desc.get("ring_turns")) else 3 * (2 + n)
+
+
+def planar_sun_rotation(desc: dict) -> int:
+    """The index of the sun's rotation among a planar stage's coordinates: 2 after x, y; 0 in a minimal layout
+    whose sun does not translate."""
+    if desc.get("layout"):
+        return minimal_indices(desc)["sun"]["th"]
+    return 2
 
 
 def _emit_planar(w: _Writer, desc: dict, forces: bool = True, jacobian: bool = False) -> list[str]:
     """Write the planar stage's mesh forces Q0.. (``forces``) and/or the accumulation of its mesh stiffness and
     damping into J (``jacobian``: J[a, b] += (f_ode2 k + f_ode2_t d) g_a g_b, J zeroed by the caller) from
     q0.., v0..; returns the Q names."""
+    if desc.get("layout"):  # minimal coordinates: carrier and planets rotate only
+        return emit_planar_minimal(w, desc, forces, jacobian)
     n = int(desc["planets"])
     ring_body = bool(desc.get("ring_body", desc.get("ring_turns")))
     size = 3 * (3 + n) if ring_body else 3 * (2 + n)
@@ -397,7 +410,7 @@ def flux_form_layout(desc: dict, own_rotor: bool = False) -> dict[str, int]:
     if desc["fidelity"] == "none":
         return {"stage_size": 0, "rotor": 0, "fluxes": 1, "size": 7}
     m = _torsional_size(desc) if desc["fidelity"] == "torsional" else _planar_size(desc)
-    rotor = m if own_rotor else (0 if desc["fidelity"] == "torsional" else 2)
+    rotor = m if own_rotor else (0 if desc["fidelity"] == "torsional" else planar_sun_rotation(desc))
     fluxes = m + (1 if own_rotor else 0)
     return {"stage_size": m, "rotor": rotor, "fluxes": fluxes, "size": fluxes + 6}
 

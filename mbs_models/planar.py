@@ -398,19 +398,29 @@ def note_planar_build(description: dict, stages) -> dict:
     kernel carries, and those that are Exudyn spring-dampers of their own). Every stage's items are marked
     as a planar run's (``items.extra['planar_run']``, also when reduced to the rotations): a rigidly supported
     stage's record adds its supports' reactions (:func:`rigid_support_reactions`)."""
+    from .planar_minimal import translating_members
     stages = list(stages)
     prefix = (lambda k: f"s{k}.") if len(stages) > 1 else (lambda k: "")
-    in_kernel, connectors = [], []
+    in_kernel, connectors, moving = [], [], []
     for k, items in enumerate(stages, start=1):
         extra = getattr(items, "extra", {})
         extra["planar_run"] = True
+        if extra.get("layout"):  # minimal coordinates: the carrier and the planets rotate only
+            moving += [prefix(k) + m for m in translating_members(extra["layout"])]
+        else:
+            moving += [m for m in description["translation_coordinates"] if m.startswith(prefix(k))]
         for member in extra.get("kernel_bearings", {}):
             if member == "planet":
                 in_kernel += [f"{prefix(k)}planet{i}" for i in range(len(items.node_planets))]
             else:
                 in_kernel.append(prefix(k) + member)
         connectors += [prefix(k) + member for member in extra.get("bearing_connectors", {})]
-    return dict(description, elastic_bearings={"mesh_kernel": in_kernel, "connectors": connectors})
+    out = dict(description, elastic_bearings={"mesh_kernel": in_kernel, "connectors": connectors})
+    if any(getattr(items, "extra", {}).get("layout") for items in stages):
+        out.update(translation_coordinates=moving, reason="rigid carrier bearing and planet pins: the carrier and the "
+                   "planets carry their rotations alone (each planet moves with its pin point); the members listed "
+                   "translate on their elastic bearings")
+    return out
 
 
 def planar_linear_solver(simulation_settings) -> None:

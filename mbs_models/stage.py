@@ -35,6 +35,7 @@ from .kinematics import (FIDELITIES, MeshHistory, StageMeshLaw, check_time_step,
                          planet_speed_absolute, resolve_mesh_law, static_mesh_force, sun_speed_from_carrier)
 from .parameters import GearboxParameters, stage_inertia
 from .planar import add_planar_stage
+from .planar_minimal import add_planar_minimal_stage, minimal_layout
 from .stage_functions import (PlanetMeshFunctions, _add_kernel_sun_torque, _add_planar_kernel_sun_torque,  # noqa: F401
                               _grouped_force_function, _grouped_jacobian_function, _kernel_extra, _kernel_functions,
                               _mesh_sensor_functions, _per_mesh_force_function, _stage_kernels, _use_planar_kernels,
@@ -146,7 +147,7 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
                         reference_motion: bool = False, analytic_jacobian: bool = False, stiffness=None,
                         modifiers: dict | None = None, ground: tuple[int, int] | None = None,
                         kernels: str | None = None, input_node: int | None = None,
-                        input_member: str = "carrier") -> PlanetaryStageItems:
+                        input_member: str = "carrier", minimal_coordinates: bool = False) -> PlanetaryStageItems:
     """Add a planetary stage (ring, sun, carrier, N planets) to ``mbs``; docs/model.md section 3.
 
     gearbox : the stage's parameters (supports: ring fixed or on a torsional spring; bearings: planar only)
@@ -196,6 +197,11 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
         bearings go into that kernel instead of spring-damper connectors of their own
         (:func:`mbs_models.planar.add_planar_stage` ``bearings_in_kernel``).
 
+    minimal_coordinates : planar, on kernels, mesh_sensors 'none': a stage whose carrier and pins are rigid and
+        whose sun or ring sits on an elastic bearing is built with the carrier and the planets as rotations
+        alone (:mod:`mbs_models.planar_minimal`; the same model, ``items.extra['layout']`` says which members
+        translate); otherwise, and by default, every planar member carries x, y and θ.
+
     Returns a :class:`PlanetaryStageItems`. Call ``mbs.Assemble()`` after adding the rest of the model.
     """
     require_choice("fidelity", fidelity, FIDELITIES)
@@ -218,6 +224,15 @@ def add_planetary_stage(mbs, gearbox: GearboxParameters, fidelity: str = "torsio
                                                             "kernel: give kernels='auto', 'numba' or 'python'")
         if input_node is not None:
             raise ParameterError("input_node", input_node, "is available for fidelity = 'torsional' only")
+        layout = minimal_layout(gearbox) if minimal_coordinates and mesh_sensors == "none" else None
+        if layout is not None and planar_kernels_available(law, kernels):
+            from . import kernels as _kernels
+            return add_planar_minimal_stage(mbs, gearbox, law, layout, _kernels.resolve_backend(kernels),
+                                            sun_extra_inertia=sun_extra_inertia,
+                                            carrier_extra_inertia=carrier_extra_inertia,
+                                            initial_carrier_speed=initial_carrier_speed,
+                                            preload_carrier_torque=preload_carrier_torque, node_sensors=node_sensors,
+                                            prefix=name, ground=ground)
         items = add_planar_stage(mbs, gearbox, law, sun_extra_inertia=sun_extra_inertia,
                                  carrier_extra_inertia=carrier_extra_inertia,
                                  initial_carrier_speed=initial_carrier_speed,

@@ -437,6 +437,8 @@ def planar_kernel_description(items: PlanetaryStageItems) -> dict:
     desc["ring_body"] = items.node_ring is not None
     if items.extra.get("kernel_bearings"):
         desc["bearings"] = {member: [float(k), float(c)] for member, (k, c) in items.extra["kernel_bearings"].items()}
+    if items.extra.get("layout"):  # minimal coordinates (mbs_models.planar_minimal)
+        desc["layout"] = dict(items.extra["layout"])
     return desc
 
 

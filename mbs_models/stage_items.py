@@ -88,9 +88,15 @@ class PlanetaryStageItems:
 
     def node_states(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(time [s], q, q̇) of every coordinate of the members' nodes as the node sensors recorded them,
-        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ."""
+        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ; a planar stage in
+        minimal coordinates (``extra['layout']``) as the full planar model's (:func:`mbs_models.planar_minimal.
+        expand_states`: the carrier centred, the planets at their pin points)."""
         angles, speeds = self._recorded(mbs)
-        return angles[0][:, 0], np.column_stack([a[:, 1:] for a in angles]), np.column_stack([v[:, 1:] for v in speeds])
+        q, v = np.column_stack([a[:, 1:] for a in angles]), np.column_stack([s[:, 1:] for s in speeds])
+        if self.extra.get("layout"):
+            from .planar_minimal import expand_states
+            q, v = expand_states(self.gearbox, self.extra["layout"], q, v)
+        return angles[0][:, 0], q, v
 
     def _recorded(self, mbs) -> tuple[list, list]:
         """The node sensors' stored data (angle sensors, speed sensors), read once per solved ``mbs`` (the

@@ -96,6 +96,7 @@ class ParallelModel:
         input gear on ``input_node`` if given (torsional), started at ``input_speed`` [rad/s] with the static
         deflection of ``input_torque`` [N·m]; ``output_extra_inertia`` [kg·m²] on the output gear.
         ``modifiers``: the fault modifiers of the pair's one mesh ({'pair': [...]}, or a list)."""
+        options.pop("minimal_coordinates", None)  # a planetary stage's option (mbs_models.planar_minimal)
         if isinstance(modifiers, dict):
             if set(modifiers) - {"pair"}:
                 from .validation import ParameterError
