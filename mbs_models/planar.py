@@ -34,6 +34,16 @@ from .stage_functions import initial_state, planet_mesh_functions
 from .stage_items import PlanetaryStageItems
 
 
+def add_node_sensors(mbs, nodes) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """A SensorNode of each node's coordinates and one of their rates, stored every step (C++): (angle sensors,
+    speed sensors) as :class:`mbs_models.stage_items.PlanetaryStageItems` reads them."""
+    import exudyn as exu
+    from exudyn.itemInterface import SensorNode
+    return tuple(tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=kind, storeInternal=True,
+                                                writeToFile=False)) for nd in nodes)
+                 for kind in (exu.OutputVariableType.Coordinates, exu.OutputVariableType.Coordinates_t))
+
+
 def _planar_state_function(law: StageMeshLaw, centre_distance: float, alpha_sp: float, alpha_rp: float):
     """state(i, sun3, θ_c, planet3, ring3, sun3_t, ω_c, planet3_t, ring3_t, k_sp, k_rp, x_sp, x_rp, ẋ) →
     (δ_sp, F_sp, g_sp, δ_rp, F_rp, g_rp): the planar mesh law of planet i (floats). The deflections are
@@ -72,12 +82,11 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         (``items.extra['kernel_bearings']``, {member: (k, c)}; :func:`mbs_models.kernel_bearings.emit_planar_bearings`):
         the caller then gives the connector its generated kernels. Measured on examples/planar_bearings.toml
         (ten spring-damper connectors), docs/model.md section 3."""
-    import exudyn as exu
     from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeCoordinates, MarkerNodeRigid,
                                       NodePointGround, NodeRigidBody2D, ObjectConnectorCartesianSpringDamper,
                                       ObjectConnectorCoordinate, ObjectConnectorCoordinateSpringDamper,
                                       ObjectConnectorCoordinateVector, ObjectGenericODE2, ObjectJointRevolute2D,
-                                      ObjectRigidBody2D, SensorNode, SensorUserFunction)
+                                      ObjectRigidBody2D, SensorUserFunction)
 
     n = law.number_of_planets
     geo = stage_geometry(gearbox)
@@ -215,12 +224,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
     connector = mbs.AddObject(ObjectGenericODE2(name=f"{prefix}_meshes", nodeNumbers=nodes,
                                                 massMatrix=np.zeros((size, size)), forceUserFunction=force))
 
-    sensor_angles, sensor_speeds = (), ()
-    if node_sensors:
-        sensor_angles = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
-        sensor_speeds = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates_t,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
+    sensor_angles, sensor_speeds = add_node_sensors(mbs, nodes) if node_sensors else ((), ())
     ltg: list[int] = []
     cache: dict[str, Any] = {"t": None, "states": None}
 

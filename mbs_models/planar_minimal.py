@@ -13,6 +13,7 @@ import numpy as np
 
 from .kinematics import StageMeshLaw
 from .parameters import GearboxParameters, stage_inertia
+from .planar import add_node_sensors
 from .stage_functions import initial_state
 from .stage_items import PlanetaryStageItems
 
@@ -83,7 +84,7 @@ def add_planar_minimal_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw,
     import exudyn as exu
     from exudyn.itemInterface import (MarkerNodeCoordinate, MarkerNodeRigid, Node1D, NodePointGround, NodeRigidBody2D,
                                       ObjectConnectorCoordinate, ObjectConnectorCoordinateSpringDamper,
-                                      ObjectGenericODE2, ObjectRigidBody2D, ObjectRotationalMass1D, SensorNode)
+                                      ObjectGenericODE2, ObjectRigidBody2D, ObjectRotationalMass1D)
 
     from . import kernels as _kernels
     n, a = law.number_of_planets, gearbox.centre_distance
@@ -139,12 +140,7 @@ def add_planar_minimal_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw,
                                                 massMatrix=np.zeros((size, size)),
                                                 forceUserFunction=_kernels.exudyn_force_function(kern),
                                                 jacobianUserFunction=jacobian))
-    sensor_angles, sensor_speeds = (), ()
-    if node_sensors:
-        sensor_angles = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
-        sensor_speeds = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates_t,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
+    sensor_angles, sensor_speeds = add_node_sensors(mbs, nodes) if node_sensors else ((), ())
     rigid = (lambda node, translates: mbs.AddMarker(MarkerNodeRigid(nodeNumber=node)) if translates else None)
     return PlanetaryStageItems(
         fidelity="planar", gearbox=gearbox, law=law, connector="grouped",
