@@ -12,8 +12,11 @@ which the solver cut steps.
 torsional against planar, in interleaved rounds, and splits the planar step part by part: each Python function's
 body replayed alone on recorded inputs; stand-ins for single parts (a second connector of zero stand-ins: one
 more set of crossings into Python; the rigid bearings as 1e12 N/m springs, i.e. no constraints; the sparse LU
-with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU); Exudyn's own
-solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
+with its pattern reused, and Exudyn's default EXUdense, which inverts, instead of the dense LU; a stage whose
+supports are all rigid built unreduced, its rigid supports as constraints, instead of in minimal coordinates
+(mbs_models.planar.planar_model; every stand-in runs unreduced); the elastic bearings as Exudyn spring-damper connectors instead of in the
+mesh kernel, and those connectors with a force and a deflection sensor each, as planar runs had them before);
+Exudyn's own solver timers (factorization, residuals, constraints) for both fidelities; and the planar run as it was before
 T_em went into its kernel and the LU replaced the inverse ('as before'), in the same rounds.
 
     python benchmarks/bench_stage.py --planar-split [--seconds 0.3] [--rounds 3] [--json] [--config FILE]
@@ -126,8 +129,22 @@ def _twin_connector(mbs, items) -> None:
                                     jacobianUserFunction=jacobian))
 
 
+def _bearing_connector_sensors(model, mbs, items) -> dict:
+    """A force and a deflection SensorObject on every elastic bearing connector, stored every step: how planar
+    runs recorded their bearings before the series came from the node coordinates."""
+    from exudyn.itemInterface import SensorObject
+    return {member: tuple(tuple(int(mbs.AddSensor(SensorObject(objectNumber=c, outputVariableType=kind,
+                                                               storeInternal=True, writeToFile=False)))
+                                for kind in (exu.OutputVariableType.Force, exu.OutputVariableType.Displacement))
+                          for c in connectors)
+            for member, connectors in items.extra.get("bearing_connectors", {}).items()}
+
+
 SPLIT_VARIANTS = {
     "full": None,
+    "unreduced: rigid supports as constraints": "unreduced",
+    "bearings as connectors": "connectors",
+    "as before: bearing connectors and sensors": "sensed",
     "twin connector (zero stand-ins)": _twin_connector,
     "bearings 1e12 N/m springs": "springs",
     "sparse LU (pattern reused)": "sparse",
@@ -176,24 +193,34 @@ def _split_run(fidelity: str, flux: str, seconds: float, variant: str, params=No
         return out
     run_module._solve, run_module.simulation_settings = patched_solve, timed_settings
     run_module.planar_linear_solver = linear_solver
-    if change is not None:  # a stand-in's run need not keep the operating point: its timing is what counts
+    if change not in (None, "unreduced"):  # a stand-in's run need not keep the operating point: its timing is what counts
         run_module.check_steady_start = lambda *args: None
+    import mbs_models.stage as stage_module
     from mbs_models.stage_planetary import PlanetaryModel
-    can_fuse = PlanetaryModel.can_fuse_output_torque
+    can_fuse, record_sensors = PlanetaryModel.can_fuse_output_torque, PlanetaryModel.add_record_sensors
+    kernels_available = stage_module.planar_kernels_available
+    if change in ("connectors", "sensed"):  # the elastic bearings as Exudyn spring-dampers, not in the kernel
+        stage_module.planar_kernels_available = lambda *args: False
+    if change == "sensed":  # and a force and a deflection sensor on each, stored every step (planar runs before)
+        PlanetaryModel.add_record_sensors = _bearing_connector_sensors
     if change in ("load", "before"):  # T_em as the generator's LoadCoordinate, as planar runs had it before
         PlanetaryModel.can_fuse_output_torque = lambda self, items: items.fidelity == "torsional" and can_fuse(
             self, items)
     try:
         protocol = RunProtocol(settle_time=0.0, record_time=seconds, resolution=1.0 / seconds, solver_profile="fast",
                                flux_equations=flux)
-        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity)
+        # only the full run is reduced to the rotations (a stage whose supports are all rigid): every stand-in
+        # acts on the planar build, so it runs unreduced
+        result = run_module.run_drivetrain(params, protocol, fidelity=fidelity, reduce_rigid_supports=change is None)
     finally:
         run_module._solve, run_module.simulation_settings, run_module.check_steady_start = solve, settings, steady
         run_module.planar_linear_solver = planar_solver
-        PlanetaryModel.can_fuse_output_torque = can_fuse
+        PlanetaryModel.can_fuse_output_torque, PlanetaryModel.add_record_sensors = can_fuse, record_sensors
+        stage_module.planar_kernels_available = kernels_available
     st = result.metadata["solver_statistics"]
     steps = st["steps"]
     return {"us_per_step": 1e6 * st["solve_wall_s"] / steps, "newton_per_step": st["newton_iterations"] / steps,
+            "built": result.metadata.get("planar_model", {}).get("model", fidelity),
             "jacobians_per_step": st["jacobian_updates"] / steps,
             "timers_us_per_step": {k: 1e6 * v / steps for k, v in timers.items()}}
 
@@ -307,6 +334,9 @@ def print_planar_split(split: dict) -> None:
         tors, full = cases["torsional full"], cases["planar full"]
         print(f"flux equations '{form}': planar {full['us_per_step']:.1f} µs/step against torsional "
               f"{tors['us_per_step']:.1f} ({full['us_per_step'] / tors['us_per_step']:.2f}x)")
+        if full.get("built") == "torsional":
+            print("  planar full runs in minimal coordinates (all supports rigid); the stand-ins act on the unreduced "
+                  "build: read their 'saved' against 'unreduced'")
         print(f"  {'case (best round)':<36} {'µs/step':>8} {'saved':>7} {'Newton':>7} {'Jac':>5} {'median':>7}")
         for name, r in cases.items():
             saved = full["us_per_step"] - r["us_per_step"] if name.startswith("planar") else float("nan")
