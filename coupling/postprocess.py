@@ -241,14 +241,17 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
                                                           [sp for sp in specs if sp.group != "rotor_circuit"],
                                                           protocol.search_hz)
     rec = slice(first, None)
+    planar = getattr(items, "planar_model", None)  # how a planar run was built (mbs_models.planar.planar_model)
     metadata = {**provenance(params, protocol),
                 "mean_torque_Nm": float(np.mean(series["T_em"])),
                 "faults": [{"kind": type(f).KIND, **asdict(f)} for f in params.faults],
-                "fidelity": gearbox.stages[0].fidelity,
+                "fidelity": gearbox.stages[0].fidelity if planar is None else "planar",
                 "stiffness": protocol.stiffness,
                 # the speed's spread over the record: std of the generator rotor's speed in % of its mean (the
                 # line table's predictions use the mean speeds)
                 "speed_spread_percent": float(100.0 * np.std(rotor_speed[rec]) / abs(np.mean(rotor_speed[rec])))}
+    if planar is not None:
+        metadata["planar_model"] = planar
     description = describe_chain(chain, measured[0]["input"], items.input_torque)
     metadata["stages"], metadata["ratio"] = description["stages"], description["ratio"]
     if alone:
@@ -270,7 +273,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
             metadata[key] = {f"s{k}.{name}": v for k, meta in enumerate(stage_meta, start=1)
                              for name, v in meta.get(key, {}).items()}
         for key in ("load_sharing", "load_sharing_factor", "waveform", "mesh_law_healthy", "bearing_force_N",
-                    "rigid_bearings"):
+                    "rigid_bearings", "reaction_force_N"):
             values = {f"s{k}": meta[key] for k, meta in enumerate(stage_meta, start=1) if key in meta}
             if values:
                 metadata[key] = values

@@ -8,6 +8,12 @@ carrier on a rigid pin (ObjectJointRevolute2D) or a pin bearing (ObjectConnector
 the carrier's pin point and the planet centre). The ring is fixed (no body), or a body with its bearing and a
 torsional support (spring, or a constraint when only its bearing is elastic).
 
+On generated kernels the elastic bearings are no connectors of their own but terms of the mesh kernel
+(``bearings_in_kernel``); their series come from the node coordinates after the run (:func:`bearing_series`).
+A drive-train run of a stage whose supports are all rigid is built in minimal coordinates instead, the
+rotations alone (:func:`planar_model`, the k → ∞ limit), with its supports' reactions from the mesh forces'
+balance (:func:`rigid_support_reactions`).
+
 The meshes are one ObjectGenericODE2 over all nodes, whose user function evaluates
 :func:`mbs_models.kinematics.planar_mesh_deflections` (Lin and Parker 1999 with the torsional form's sign)
 and returns Q = −F ∂δ/∂q. Because the planets are bodies of their own, the carrier's inertia here is J_c
@@ -26,6 +32,16 @@ from .kinematics import StageMeshLaw, planar_mesh_deflections
 from .parameters import GearboxParameters, stage_geometry, stage_inertia
 from .stage_functions import initial_state, planet_mesh_functions
 from .stage_items import PlanetaryStageItems
+
+
+def add_node_sensors(mbs, nodes) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """A SensorNode of each node's coordinates and one of their rates, stored every step (C++): (angle sensors,
+    speed sensors) as :class:`mbs_models.stage_items.PlanetaryStageItems` reads them."""
+    import exudyn as exu
+    from exudyn.itemInterface import SensorNode
+    return tuple(tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=kind, storeInternal=True,
+                                                writeToFile=False)) for nd in nodes)
+                 for kind in (exu.OutputVariableType.Coordinates, exu.OutputVariableType.Coordinates_t))
 
 
 def _planar_state_function(law: StageMeshLaw, centre_distance: float, alpha_sp: float, alpha_rp: float):
@@ -59,14 +75,18 @@ def _planar_state_function(law: StageMeshLaw, centre_distance: float, alpha_sp: 
 def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_extra_inertia: float = 0.0,
                      carrier_extra_inertia: float = 0.0, initial_carrier_speed: float = 0.0,
                      preload_carrier_torque: float = 0.0, mesh_sensors: str = "per_mesh", node_sensors: bool = True,
-                     prefix: str = "stage", ground: tuple[int, int] | None = None):
-    """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`."""
-    import exudyn as exu
+                     prefix: str = "stage", ground: tuple[int, int] | None = None, bearings_in_kernel: bool = False):
+    """Planar stage (see the module's text); called by :func:`mbs_models.stage.add_planetary_stage`.
+
+    bearings_in_kernel : the elastic bearings are no connectors of their own but part of the mesh kernel
+        (``items.extra['kernel_bearings']``, {member: (k, c)}; :func:`mbs_models.kernel_bearings.emit_planar_bearings`):
+        the caller then gives the connector its generated kernels. Measured on examples/planar_bearings.toml
+        (ten spring-damper connectors), docs/model.md section 3."""
     from exudyn.itemInterface import (MarkerBodyPosition, MarkerNodeCoordinate, MarkerNodeCoordinates, MarkerNodeRigid,
                                       NodePointGround, NodeRigidBody2D, ObjectConnectorCartesianSpringDamper,
                                       ObjectConnectorCoordinate, ObjectConnectorCoordinateSpringDamper,
                                       ObjectConnectorCoordinateVector, ObjectGenericODE2, ObjectJointRevolute2D,
-                                      ObjectRigidBody2D, SensorNode, SensorUserFunction)
+                                      ObjectRigidBody2D, SensorUserFunction)
 
     n = law.number_of_planets
     geo = stage_geometry(gearbox)
@@ -84,6 +104,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         node_ground, marker_ground = ground
     support_items: list[int] = []
     bearings: dict[str, tuple[int, ...]] = {}  # elastic bearings: member → its spring-damper connector(s)
+    kernel_bearings: dict[str, tuple[float, float]] = {}  # or, in the mesh kernel: member → (k, c)
 
     def body(name, mass, j, ref_xy, v_xy, angle, speed):
         node = mbs.AddNode(NodeRigidBody2D(name=f"{prefix}_{name}", referenceCoordinates=[ref_xy[0], ref_xy[1], 0.0],
@@ -94,6 +115,9 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         return node, obj, markers
 
     def hold(markers, bearing, member):
+        if bearings_in_kernel and not bearing.rigid:
+            kernel_bearings[member] = (bearing.stiffness, bearing.damping)
+            return
         for m in markers[:2]:
             if bearing.rigid:
                 support_items.append(mbs.AddObject(ObjectConnectorCoordinate(markerNumbers=[marker_ground, m])))
@@ -132,6 +156,8 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
         pin = supports.planet
         if pin.rigid:
             support_items.append(mbs.AddObject(ObjectJointRevolute2D(markerNumbers=[m_car, m_pl])))
+        elif bearings_in_kernel:
+            kernel_bearings["planet"] = (pin.stiffness, pin.damping)
         else:
             support_items.append(mbs.AddObject(ObjectConnectorCartesianSpringDamper(
                 markerNumbers=[m_car, m_pl], stiffness=[pin.stiffness, pin.stiffness, 0.0],
@@ -198,12 +224,7 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
     connector = mbs.AddObject(ObjectGenericODE2(name=f"{prefix}_meshes", nodeNumbers=nodes,
                                                 massMatrix=np.zeros((size, size)), forceUserFunction=force))
 
-    sensor_angles, sensor_speeds = (), ()
-    if node_sensors:
-        sensor_angles = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
-        sensor_speeds = tuple(mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=exu.OutputVariableType.Coordinates_t,
-                                                       storeInternal=True, writeToFile=False)) for nd in nodes)
+    sensor_angles, sensor_speeds = add_node_sensors(mbs, nodes) if node_sensors else ((), ())
     ltg: list[int] = []
     cache: dict[str, Any] = {"t": None, "states": None}
 
@@ -255,7 +276,155 @@ def add_planar_stage(mbs, gearbox: GearboxParameters, law: StageMeshLaw, sun_ext
                # elastic bearings only: {member: (x connector, y connector)} for sun, carrier, ring
                # (ObjectConnectorCoordinateSpringDamper), {planetI: (connector,)} for a pin bearing
                # (ObjectConnectorCartesianSpringDamper, carrier pin point to planet centre)
-               "bearing_connectors": bearings})
+               "bearing_connectors": bearings, "kernel_bearings": kernel_bearings})
+
+
+def bearing_series(gearbox: GearboxParameters, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """The elastic bearings' forces F = k d + c ḋ [N] and deflections d [m], x and y, of a planar stage from its
+    node coordinates q and velocities v: arrays (samples, 3 M), the members [sun, carrier, planet_0 ..
+    planet_{N−1}, ring (when it is a body)] each (x [m], y [m], θ [rad]) as the nodes hold them (x, y the
+    displacement from the member's reference position; θ from 0). Series ``F_bearing_<member>_x``,
+    ``delta_bearing_<member>_x`` (and _y) for every elastic bearing; a rigid one has none.
+
+    For sun, carrier and ring, d is the centre's displacement from its seat on the ground, d = (x, y). For
+    planet i on its pin bearing, d is the planet centre's displacement from the carrier's pin point,
+    d = (a cos ψ_i + x_p − x_c − a cos(θ_c + ψ_i), a sin ψ_i + y_p − y_c − a sin(θ_c + ψ_i)), and
+    ḋ = (ẋ_p − ẋ_c + a ω_c sin(θ_c + ψ_i), ẏ_p − ẏ_c − a ω_c cos(θ_c + ψ_i)). F is the force of the spring
+    and damper, positive along d (the planet pulls its pin along d; the bearing pulls the member back). The
+    linear law is the one the run applies (the bearing's connector, or the mesh kernel), so these are its
+    forces, computed once after the run instead of sensed at every step."""
+    q, v = np.atleast_2d(q), np.atleast_2d(v)
+    supports, n, a = gearbox.supports, gearbox.number_of_planets, gearbox.centre_distance
+    parts: dict[str, tuple] = {}
+
+    def central(member, j, bearing):
+        if not bearing.rigid:
+            parts[member] = (bearing, q[:, j], q[:, j + 1], v[:, j], v[:, j + 1])
+    central("sun", 0, supports.sun)
+    central("carrier", 3, supports.carrier)
+    if not supports.planet.rigid:
+        xc, yc, thc, vxc, vyc, wc = q[:, 3], q[:, 4], q[:, 5], v[:, 3], v[:, 4], v[:, 5]
+        for i, psi in enumerate(gearbox.planet_angles):
+            j = 6 + 3 * i
+            c, s = np.cos(thc + psi), np.sin(thc + psi)
+            parts[f"planet{i}"] = (supports.planet, a * math.cos(psi) + q[:, j] - xc - a * c,
+                                   a * math.sin(psi) + q[:, j + 1] - yc - a * s,
+                                   v[:, j] - vxc + a * wc * s, v[:, j + 1] - vyc - a * wc * c)
+    if not supports.ring_fixed:
+        central("ring", 3 * (2 + n), supports.ring)
+    series = {}
+    for member, (bearing, dx, dy, vx, vy) in parts.items():
+        series[f"F_bearing_{member}_x"] = bearing.stiffness * dx + bearing.damping * vx
+        series[f"F_bearing_{member}_y"] = bearing.stiffness * dy + bearing.damping * vy
+        series[f"delta_bearing_{member}_x"], series[f"delta_bearing_{member}_y"] = dx, dy
+    return series
+
+
+def planar_model(models, reduce: bool = True) -> dict:
+    """How a planar run of the stages ``models`` (stage protocol objects, :mod:`mbs_models.gearbox`) is built,
+    as its metadata says it: ``{"model": "planar" | "torsional", "translation_coordinates": [members],
+    "reason": ...}``. 'planar': the full model of this module, every member with x, y, θ (a chain's members
+    named ``s<K>.<member>``). 'torsional': every support is rigid, no member translates, and the run is built
+    in minimal coordinates, the rotations alone (``reduce=False`` keeps the full model with its constraints).
+
+    Why that is the planar model and not an approximation of it: with rigid central bearings the sun and the
+    carrier stay on the axis (x = y = 0), and a planet on a rigid pin of such a carrier moves with the pin
+    point, so Lin and Parker's planet translations relative to the carrier vanish (ζ = η = 0). The planar
+    deflections (:func:`mbs_models.kinematics.planar_mesh_deflections`) then equal the torsional ones
+    exactly, the planets' translational inertia N m_p a² joins the carrier's rotation (the torsional carrier
+    inertia J_c + N m_p a²), and the centripetal force m_p a ω_c² of each planet is a radial pin reaction that
+    does no work. The constrained model gives the same line table (tests/test_drivetrain_planar.py) at about
+    2.5 times the cost (the constraints' equations and reactions, a larger LU: docs/model.md section 3).
+    A partly rigid layout (say a floating sun on a rigid carrier) keeps every translation coordinate and its
+    rigid supports as constraints."""
+    models = list(models)
+    rigid = all(model.rigidly_supported() for model in models)
+    if rigid and reduce:
+        return {"model": "torsional", "translation_coordinates": [],
+                "reason": "every bearing and planet pin is rigid: no member translates (the k -> infinity limit "
+                          "of the planar model), so the run carries the rotations alone"}
+    prefix = (lambda k: f"s{k}.") if len(models) > 1 else (lambda k: "")
+    return {"model": "planar",
+            "translation_coordinates": [prefix(k) + m for k, model in enumerate(models, start=1)
+                                        for m in model.planar_members()],
+            "reason": "rigid supports as constraints (the unreduced model, asked for)" if rigid
+                      else "an elastic bearing: every member carries x, y and its rotation"}
+
+
+def rigid_support_reactions(gearbox: GearboxParameters, law: StageMeshLaw, t: np.ndarray, angles: np.ndarray,
+                            speeds: np.ndarray, force_sp: np.ndarray, force_rp: np.ndarray) -> dict[str, np.ndarray]:
+    """The rigid supports' reactions [N] of a stage whose supports are all rigid, from the mesh forces'
+    balance: ``F_reaction_<member>_x``, ``_y`` for the sun, the carrier, every planet's pin and the ring, in
+    the elastic bearings' convention (:func:`bearing_series`: the force the member puts on its support, the
+    k → ∞ limit of a bearing's F = k d + c ḋ).
+
+    t [s], angles [rad], speeds [rad/s]: (samples, members) in the stage's member order [sun, carrier,
+    planets, (ring)]; force_sp, force_rp [N]: (samples, N) the mesh forces. A planet on its rigid pin moves
+    with the pin point p = a (cos Ψ, sin Ψ), Ψ = θ_c + ψ_i, so m_p p̈ = −F_sp g_sp − F_rp g_rp − F_pin with the
+    in-plane gradients g of the planar deflections (:func:`mbs_models.kinematics.planar_mesh_deflections` at
+    zero translation: the mesh forces' lines of action) and p̈ = a α_c (−sin Ψ, cos Ψ) − a ω_c² (cos Ψ, sin Ψ)
+    (α_c from the recorded ω_c): F_pin = −m_p p̈ − F_sp g_sp − F_rp g_rp. The centred members do not
+    accelerate: the sun's F = Σ F_sp g_sp(x_s, y_s), the ring's Σ F_rp g_rp(x_r, y_r), and the carrier's
+    −Σ F_pin (the planets push their pins along F_pin; the carrier's bearing holds the sum)."""
+    from .kinematics import planar_mesh_deflections
+    n, a = gearbox.number_of_planets, gearbox.centre_distance
+    m_p = stage_inertia(gearbox).mass_planet
+    zero = np.zeros(angles.shape[0])
+    ths, thc, wc = angles[:, 0], angles[:, 1], speeds[:, 1]
+    thr = angles[:, 2 + n] if angles.shape[1] > 2 + n else zero
+    alpha_c = np.gradient(wc, t)
+    out = {name: zero.copy() for name in ("sun_x", "sun_y", "carrier_x", "carrier_y", "ring_x", "ring_y")}
+    for i, psi in enumerate(law.planet_angles):
+        _, g_sp, _, g_rp = planar_mesh_deflections(law.rb_sun, law.rb_planet, law.rb_ring, a, psi,
+                                                   law.pressure_angle_sp, law.pressure_angle_rp, (zero, zero, ths),
+                                                   thc, (zero, zero, angles[:, 2 + i]), (zero, zero, thr),
+                                                   cos=np.cos, sin=np.sin)
+        fs, fr = force_sp[:, i], force_rp[:, i]
+        c, s = np.cos(thc + psi), np.sin(thc + psi)
+        acc_x = a * (-alpha_c * s - wc ** 2 * c)
+        acc_y = a * (alpha_c * c - wc ** 2 * s)
+        pin_x = -m_p * acc_x - fs * g_sp[4] - fr * g_rp[1]
+        pin_y = -m_p * acc_y - fs * g_sp[5] - fr * g_rp[2]
+        out[f"planet{i}_x"], out[f"planet{i}_y"] = pin_x, pin_y
+        out["sun_x"] += fs * g_sp[0]
+        out["sun_y"] += fs * g_sp[1]
+        out["ring_x"] += fr * g_rp[4]
+        out["ring_y"] += fr * g_rp[5]
+        out["carrier_x"] -= pin_x
+        out["carrier_y"] -= pin_y
+    order = ["sun", "carrier"] + [f"planet{i}" for i in range(n)] + ["ring"]
+    return {f"F_reaction_{member}_{axis}": out[f"{member}_{axis}"] for member in order for axis in "xy"}
+
+
+def note_planar_build(description: dict, stages) -> dict:
+    """``description`` (:func:`planar_model`) completed by what the build of the stages' items ``stages`` did:
+    ``elastic_bearings`` {"mesh_kernel": [members], "connectors": [members]} (the bearings a generated planar
+    kernel carries, and those that are Exudyn spring-dampers of their own). Every stage's items are marked
+    as a planar run's (``items.extra['planar_run']``, also when reduced to the rotations): a rigidly supported
+    stage's record adds its supports' reactions (:func:`rigid_support_reactions`)."""
+    from .planar_minimal import translating_members
+    stages = list(stages)
+    prefix = (lambda k: f"s{k}.") if len(stages) > 1 else (lambda k: "")
+    in_kernel, connectors, moving = [], [], []
+    for k, items in enumerate(stages, start=1):
+        extra = getattr(items, "extra", {})
+        extra["planar_run"] = True
+        if extra.get("layout"):  # minimal coordinates: the carrier and the planets rotate only
+            moving += [prefix(k) + m for m in translating_members(extra["layout"])]
+        else:
+            moving += [m for m in description["translation_coordinates"] if m.startswith(prefix(k))]
+        for member in extra.get("kernel_bearings", {}):
+            if member == "planet":
+                in_kernel += [f"{prefix(k)}planet{i}" for i in range(len(items.node_planets))]
+            else:
+                in_kernel.append(prefix(k) + member)
+        connectors += [prefix(k) + member for member in extra.get("bearing_connectors", {})]
+    out = dict(description, elastic_bearings={"mesh_kernel": in_kernel, "connectors": connectors})
+    if any(getattr(items, "extra", {}).get("layout") for items in stages):
+        out.update(translation_coordinates=moving, reason="rigid carrier bearing and planet pins: the carrier and the "
+                   "planets carry their rotations alone (each planet moves with its pin point); the members listed "
+                   "translate on their elastic bearings")
+    return out
 
 
 def planar_linear_solver(simulation_settings) -> None:

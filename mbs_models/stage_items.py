@@ -75,22 +75,8 @@ class PlanetaryStageItems:
         return (self.node_sun, self.node_carrier, *self.node_planets, *ring)
 
     def coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order.
-        Read once per solved ``mbs`` (the post-processing asks for them several times: 0.1 s a read on a full
-        case); ``mbs.systemData.GetTime()`` tells a later solve apart."""
-        if not self.sensor_angles:
-            raise ParameterError("node_sensors", False, "the stage was built without node sensors")
-        stamp = (id(mbs), float(mbs.systemData.GetTime()))
-        cached = self.extra.get("_coordinates")
-        if cached is not None and cached[0] == stamp:
-            return cached[1]
-        out = self._read_coordinates(mbs)
-        self.extra["_coordinates"] = (stamp, out)
-        return out
-
-    def _read_coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        angles = [mbs.GetSensorStoredData(s) for s in self.sensor_angles]
-        speeds = [mbs.GetSensorStoredData(s) for s in self.sensor_speeds]
+        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order."""
+        angles, speeds = self._recorded(mbs)
         col = -1  # planar nodes store (x, y, θ): the rotation is the last column
         t = angles[0][:, 0]
         # column by column into column-major arrays (a column of the result is contiguous): as recorded (the
@@ -110,6 +96,33 @@ class PlanetaryStageItems:
             q, w = qa, wa
         return t, q, w
 
+    def node_states(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(time [s], q, q̇) of every coordinate of the members' nodes as the node sensors recorded them,
+        columns in node order: a planar member's (x [m], y [m], θ [rad]), a torsional one's θ; a planar stage in
+        minimal coordinates (``extra['layout']``) as the full planar model's (:func:`mbs_models.planar_minimal.
+        expand_states`: the carrier centred, the planets at their pin points)."""
+        angles, speeds = self._recorded(mbs)
+        q, v = np.column_stack([a[:, 1:] for a in angles]), np.column_stack([s[:, 1:] for s in speeds])
+        if self.extra.get("layout"):
+            from .planar_minimal import expand_states
+            q, v = expand_states(self.gearbox, self.extra["layout"], q, v)
+        return angles[0][:, 0], q, v
+
+    def _recorded(self, mbs) -> tuple[list, list]:
+        """The node sensors' stored data (angle sensors, speed sensors), read once per solved ``mbs`` (the
+        post-processing asks several times: 0.1 s a read on a full case); ``mbs.systemData.GetTime()`` tells
+        a later solve apart."""
+        if not self.sensor_angles:
+            raise ParameterError("node_sensors", False, "the stage was built without node sensors")
+        stamp = (id(mbs), float(mbs.systemData.GetTime()))
+        cached = self.extra.get("_recorded")
+        if cached is not None and cached[0] == stamp:
+            return cached[1]
+        out = ([mbs.GetSensorStoredData(s) for s in self.sensor_angles],
+               [mbs.GetSensorStoredData(s) for s in self.sensor_speeds])
+        self.extra["_recorded"] = (stamp, out)
+        return out
+
     def absolute(self, t: float, coordinate: float, velocity: float, index: int) -> tuple[float, float]:
         """Absolute angle [rad] and speed [rad/s] of coordinate ``index`` from its node's values at time t."""
         if not self.reference_speeds:
@@ -123,9 +136,8 @@ class PlanetaryStageItems:
             from .kinematics import planar_mesh_deflections_and_forces
             if not self.sensor_angles:
                 raise ParameterError("node_sensors", False, "the stage was built without node sensors")
-            q = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_angles])
-            w = np.column_stack([mbs.GetSensorStoredData(s)[:, 1:4] for s in self.sensor_speeds])
-            return planar_mesh_deflections_and_forces(self.law, q, w, mbs.GetSensorStoredData(self.sensor_angles[0])[:, 0])
+            t, q, w = self.node_states(mbs)
+            return planar_mesh_deflections_and_forces(self.law, q, w, t)
         t, q, w = self.coordinates(mbs)
         kern = self.extra.get("kernels")
         if kern is not None and kern.backend == "numba":  # compiled kernels ran: the compiled history too

@@ -96,6 +96,7 @@ class ParallelModel:
         input gear on ``input_node`` if given (torsional), started at ``input_speed`` [rad/s] with the static
         deflection of ``input_torque`` [N·m]; ``output_extra_inertia`` [kg·m²] on the output gear.
         ``modifiers``: the fault modifiers of the pair's one mesh ({'pair': [...]}, or a list)."""
+        options.pop("minimal_coordinates", None)  # a planetary stage's option (mbs_models.planar_minimal)
         if isinstance(modifiers, dict):
             if set(modifiers) - {"pair"}:
                 from .validation import ParameterError
@@ -113,6 +114,15 @@ class ParallelModel:
 
     def end_columns(self) -> tuple[int, int]:
         return 0, 1
+
+    def rigidly_supported(self) -> bool:
+        """Whether both bearings are rigid: the planar pair then carries no translation
+        (:func:`mbs_models.planar.planar_model`)."""
+        return self.stage.bearing_pinion.rigid and self.stage.bearing_wheel.rigid
+
+    def planar_members(self) -> list[str]:
+        """The gears of the planar model, each with x, y, θ."""
+        return [self.stage.input, self.stage.output]
 
     def member_names(self, items) -> list[str]:
         return [self.stage.input, self.stage.output]
