@@ -75,8 +75,17 @@ class PlanetaryStageItems:
         return (self.node_sun, self.node_carrier, *self.node_planets, *ring)
 
     def coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order."""
-        angles, speeds = self._recorded(mbs)
+        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order;
+        made once per read of the sensors (the post-processing asks three times)."""
+        recorded = self._recorded(mbs)
+        cached = self.extra.get("_coordinates")
+        if cached is not None and cached[0] is recorded:
+            return cached[1]
+        out = self._coordinates_of(*recorded)
+        self.extra["_coordinates"] = (recorded, out)
+        return out
+
+    def _coordinates_of(self, angles, speeds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         col = -1  # planar nodes store (x, y, θ): the rotation is the last column
         t = angles[0][:, 0]
         # column by column into column-major arrays (a column of the result is contiguous): as recorded (the

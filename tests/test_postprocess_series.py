@@ -35,8 +35,14 @@ class _Sensors:
 
     def __init__(self, data):
         self.data = data
+        self.reads = 0
+        self.systemData = self
+
+    def GetTime(self):
+        return 1.0
 
     def GetSensorStoredData(self, sensor):
+        self.reads += 1
         return self.data[sensor]
 
 
@@ -49,7 +55,10 @@ def test_recorded_coordinates_are_the_stacked_columns_plus_the_reference_motion(
     items = PlanetaryStageItems.__new__(PlanetaryStageItems)
     items.sensor_angles, items.sensor_speeds, items.reference_speeds = (0, 1, 2, 3, 4), (5, 6, 7, 8, 9), ref
     items.extra = {}
-    tt, q, w = items._read_coordinates(_Sensors(data))
+    mbs = _Sensors(data)
+    tt, q, w = items.coordinates(mbs)
+    again = items.coordinates(mbs)  # made once per read of the sensors
+    assert again[1] is q and mbs.reads == 10
     plain_q = np.column_stack([data[k][:, -1] for k in range(5)])
     plain_w = np.column_stack([data[k][:, -1] for k in range(5, 10)])
     assert np.array_equal(q, plain_q + np.asarray(ref)[None, :] * t[:, None])
