@@ -55,6 +55,16 @@ def _param(argv):
     return pytest.param(argv, id=text[:70], marks=[pytest.mark.slow] if slow else [])
 
 
+def test_the_readmes_sweeps_write_distinct_directories():
+    """A user runs the README's commands one after the other in one directory: two sweeps into the same --out
+    (the default gearsig_sweep) would make the second refuse the first's results."""
+    outs = []
+    for argv in COMMANDS:
+        if argv and argv[0] == "sweep" and "--resume" not in argv and "--dry-run" not in argv:
+            outs.append(argv[argv.index("--out") + 1] if "--out" in argv else "gearsig_sweep")
+    assert len(outs) > 3 and len(outs) == len(set(outs)), outs
+
+
 def test_the_readme_has_its_commands():
     names = {c[0] for c in COMMANDS if c}
     assert {"describe", "steady", "machine-curve", "modes", "run", "paper", "sweep"} <= names
