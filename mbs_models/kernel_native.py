@@ -284,6 +284,14 @@ def translate(source: str, arity: dict) -> tuple[str, dict[str, int | None]]:
 # The wrapper: Exudyn's user functions of the flux form
 # ---------------------------------------------------------------------------------------------------------
 
+def _module_tail(function: str, doc: str) -> str:
+    """The C module's method table (its one function) and init function."""
+    return (f'static PyMethodDef METHODS[] = {{\n    {{"{function}", {function}, METH_VARARGS, "{doc}"}},\n'
+            "    {NULL, NULL, 0, NULL}\n};\n\n"
+            f'static struct PyModuleDef MODULE = {{PyModuleDef_HEAD_INIT, "{EXTENSION_NAME}", NULL, -1, METHODS}};'
+            f"\n\nPyMODINIT_FUNC PyInit_{EXTENSION_NAME}(void) {{ return PyModule_Create(&MODULE); }}\n")
+
+
 _WRAPPER = r"""
 #define MAXA 8
 typedef struct {
@@ -474,16 +482,8 @@ static PyObject *user_functions(PyObject *module, PyObject *args)
     return Py_BuildValue("(NN)", f, j);
 }
 
-static PyMethodDef METHODS[] = {
-    {"user_functions", user_functions, METH_VARARGS,
-     "user_functions(runtime, arrays, matrix, watch, period, fill, container) -> (force, jacobian)"},
-    {NULL, NULL, 0, NULL}
-};
-
-static struct PyModuleDef MODULE = {PyModuleDef_HEAD_INIT, "gearsig_native", NULL, -1, METHODS};
-
-PyMODINIT_FUNC PyInit_gearsig_native(void) { return PyModule_Create(&MODULE); }
-"""
+""" + _module_tail("user_functions", "user_functions(runtime, arrays, matrix, watch, period, fill, container)"
+                                   " -> (force, jacobian)")
 
 
 def flux_form_c_source(source: str, size: int, runtime: int, arrays: int) -> str:
@@ -569,16 +569,7 @@ static PyObject *rows(PyObject *module, PyObject *args)
     Py_RETURN_NONE;
 }
 
-static PyMethodDef METHODS[] = {
-    {"rows", rows, METH_VARARGS,
-     "rows(t, q, v, runtime, out[, start, stop]): the history kernel at every sample (compiled)"},
-    {NULL, NULL, 0, NULL}
-};
-
-static struct PyModuleDef MODULE = {PyModuleDef_HEAD_INIT, "gearsig_native", NULL, -1, METHODS};
-
-PyMODINIT_FUNC PyInit_gearsig_native(void) { return PyModule_Create(&MODULE); }
-"""
+""" + _module_tail("rows", "rows(t, q, v, runtime, out[, start, stop]): the history kernel at every sample")
 
 
 def history_c_source(source: str, sizes: tuple[int, int], runtime: int, group: int) -> str:
