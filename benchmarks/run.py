@@ -3,6 +3,7 @@
     python benchmarks/run.py                 # full case: 1 s settle + 10 s record (a few minutes in all)
     python benchmarks/run.py --quick         # a short check of everything
     python benchmarks/run.py --profiles fast --no-tables --no-fault
+    python benchmarks/run.py --profiles fast --no-tables --no-fault --pairs 5   # + 5 interleaved pairs vs RK4
     python benchmarks/run.py --fault tooth_crack:gear=sun,tooth=0,stiffness_loss=0.3 --profiles fast --no-tables
 
 Prints, per Exudyn run ('reference': the readable profile; 'fast-readable': the fast profile with the readable
@@ -15,7 +16,8 @@ Python mesh functions, ``kernels='none'``; 'fast': the default, generated kernel
 * µs per step split: for the separate flux equations into the solver's own part, the mesh force function
   (T_em included), the Jacobian and the pre-step (each replayed alone on inputs recorded in a short run,
   times its calls per step); for the fluxes in the kernel into Exudyn's C++, the crossings into Python and the
-  Python bodies and glue, by stand-ins (:func:`kernel_form_split`);
+  user functions' bodies (C builtins, mbs_models.kernel_native; else the Python glue around the compiled
+  kernels), by stand-ins (:func:`kernel_form_split`); the post-processing's share of the mesh histories;
 * the compiled reference of benchmarks/numba_reference.py (the same equations as a numba RK4 at a fixed step
   that resolves the 45 kHz planet modes; 8e-6 s equals 4e-6 s within 0.01 dB), whole process with its
   compiled code cached, healthy and with a cracked planet tooth, and the ratios to it (at most 1.0, goal 0.8);
@@ -86,7 +88,7 @@ def child(spec: dict) -> dict:
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain, run_summary
     fixed["import_s"] = time.perf_counter() - start  # the package, Exudyn and numpy (numba is not imported yet)
-    fixed.update(numba_import_s=0.0, kernel_load_s=0.0, post_process_s=0.0)
+    fixed.update(numba_import_s=0.0, kernel_load_s=0.0, post_process_s=0.0, mesh_history_s=0.0)
     _time_fixed_parts(run_module, fixed)
     params = _chain_variant(spec["stages"]) if spec.get("stages") else _gearbox_variant(spec.get("planets", 3))
     if spec.get("faults"):
@@ -127,6 +129,15 @@ def _time_fixed_parts(run_module, fixed: dict) -> None:
     import mbs_models.kernels as kernels
     kernels.load_source = timed_load
     import coupling.generator as generator
+    import mbs_models.stage_items as stage_items
+    history = stage_items.PlanetaryStageItems.mesh_history
+
+    def timed_history(self, mbs):  # part of the post-processing: the stages' mesh histories
+        start = time.perf_counter()
+        out = history(self, mbs)
+        fixed["mesh_history_s"] += time.perf_counter() - start
+        return out
+    stage_items.PlanetaryStageItems.mesh_history = timed_history
     name = "post_process" if hasattr(run_module, "post_process") else "_post_process"  # the one post-processor
     post = getattr(run_module, name, None)
     if post is not None:
@@ -233,7 +244,10 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     (Removing the user functions instead is no floor: Exudyn then differentiates the connector numerically.)
     The bodies alone (the compiled kernels called on the recorded inputs, times their calls per step) split the
     last part into the kernels and the Python glue around them (argument unpacking, the counter, the
-    container's fill)."""
+    container's fill). Where the user functions are C builtins (mbs_models.kernel_native) there is no glue:
+    the last part is then what their bodies cost beyond the stand-ins' (a Python frame and the container's
+    fill, about 1 µs a Jacobian call, which the crossings hold), and the bodies alone are the builtins called
+    on the recorded inputs (Exudyn's lists read, the tuple built and the container filled included)."""
     import statistics
     runs = {"full": [], "stand-in": [], "stand-in x2": []}
     last = None
@@ -249,13 +263,20 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     import numpy as np
     matrix = np.zeros((kern.layout["size"],) * 2)
     body = {}
+    # the user functions as C builtins (mbs_models.kernel_native): their whole bodies, Exudyn's lists read and
+    # the tuple built included; else the compiled kernels alone, without the Python glue around them
+    native = all(type(f).__name__ == "builtin_function_or_method" for f in last["functions"].values())
     for name, args_list in last["recorded"].items():
         if not args_list:
             continue
         best = math.inf
+        function = last["functions"][name]
         for _ in range(3):
             start = time.perf_counter()
-            if name == "force":
+            if native:
+                for args in args_list:
+                    function(*args)
+            elif name == "force":
                 for (_m, t, _i, q, q_t) in args_list:
                     kern.force(t, *q, *q_t, *kern.arguments, *voltage)
             else:
@@ -267,6 +288,7 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": med["stand-in"] - crossings,
             "crossings_us_per_step": crossings, "python_us_per_step": med["full"] - med["stand-in"],
             "kernel_bodies_us_per_step": body, "calls_per_step": last["calls_per_step"],
+            "bodies": "native user functions" if native else "compiled kernels",
             "newton_per_step": {k: statistics.median(r["newton_per_step"] for r in v) for k, v in runs.items()},
             "runs_us_per_step": med,
             "kernels": kern.backend}
@@ -390,9 +412,12 @@ def print_split(r: dict) -> None:
         return
     if split.get("form") == "kernel":
         bodies = split["kernel_bodies_us_per_step"]
+        native = split.get("bodies") == "native user functions"
         print(f"    per step {split['us_per_step']:5.1f} µs (short runs, medians) = Exudyn's C++ {split['cpp_us_per_step']:5.1f} "
-              f"+ crossings into Python {split['crossings_us_per_step']:4.1f} + Python bodies and glue "
-              f"{split['python_us_per_step']:4.1f} (of it the compiled kernels: "
+              f"+ crossings into Python {split['crossings_us_per_step']:4.1f} + "
+              + ("user functions' bodies (C builtins) beyond the stand-ins' " if native else "Python bodies and glue ")
+              + f"{split['python_us_per_step']:4.1f} (" + ("the functions alone, called on recorded inputs: " if native
+                                                          else "of it the compiled kernels: ")
               + ", ".join(f"{k} {v:.1f} ({split['calls_per_step'][k]:.2f} calls)" for k, v in bodies.items())
               + f") [kernels: {split['kernels']}; Newton/step full {split['newton_per_step']['full']:.2f}, "
               f"stand-ins {split['newton_per_step']['stand-in']:.2f}]")
@@ -418,7 +443,7 @@ def print_fixed(r: dict) -> None:
     total = r["process_wall_s"] - r["solve_wall_s"]
     print(f"    fixed {total:.2f} s = interpreter and script {start:.2f} + imports {f['import_s']:.2f} + numba import "
           f"{f['numba_import_s']:.2f} + kernel load {f['kernel_load_s']:.2f} + build, checks and the rest {build:.2f} "
-          f"+ post-processing {f['post_process_s']:.2f}")
+          f"+ post-processing {f['post_process_s']:.2f} (of it the mesh histories {f.get('mesh_history_s', 0.0):.2f})")
     r["fixed"].update(total_s=total, interpreter_s=start, build_s=build)
 
 
@@ -457,6 +482,9 @@ def main() -> int:
     parser.add_argument("--compiled-step", type=float, default=COMPILED_STEP,
                         help=f"step of the compiled RK4 reference [s] (default {COMPILED_STEP:g})")
     parser.add_argument("--no-compiled", action="store_true", help="skip the compiled RK4 reference")
+    parser.add_argument("--pairs", type=int, default=0, metavar="N",
+                        help="also N interleaved whole-process pairs of the default and the compiled RK4, "
+                             "with each pair's ratio and their median (the figure to quote on a shared machine)")
     parser.add_argument("--no-fault", action="store_true", help="skip the tooth-fault runs")
     parser.add_argument("--scipy", action="store_true", help="also the scipy solve_ivp comparison (minutes)")
     parser.add_argument("--compare-settle", type=float, default=None,
@@ -572,6 +600,8 @@ def compiled_comparison(args, cases, figures) -> int:
                   f"({'PASS' if ratio <= 1.0 else 'FAIL'}: limit 1.0, goal 0.8); line tables within {worst:.2f} dB")
             figures[f"compiled_ratio_{label}_{name}"] = ratio
             figures[f"compiled_lines_db_{label}_{name}"] = worst
+    if fast is not None and args.pairs > 0:
+        status |= compiled_pairs(args, figures)
     if fast is not None and "fast tooth fault" in cases:
         ratio = cases["fast tooth fault"]["process_wall_s"] / fast["process_wall_s"]
         print(f"  tooth fault / healthy (Exudyn fast, whole process): {ratio:.2f} ({'PASS' if ratio <= 1.3 else 'FAIL'}: "
@@ -579,6 +609,37 @@ def compiled_comparison(args, cases, figures) -> int:
         figures["fault_ratio"] = ratio
     figures["compiled"] = compiled
     return status
+
+
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def compiled_pairs(args, figures) -> int:
+    """``--pairs N``: the default's full case and the compiled RK4, each a whole process, in turn N times; the
+    ratio of each pair (wall, and user + system CPU, which another job on the machine moves less), their
+    median and spread. On a shared machine one pair can land on a busy moment and the other not: the median
+    of interleaved pairs is the figure to quote."""
+    import statistics
+    h, step = args.compiled_step, args.step or DEFAULT_STEPS["fast"]
+    walls, cpus = [], []
+    for _ in range(args.pairs):
+        cpu = _children_cpu_s()
+        a = exudyn_case(protocol_dict(args.settle, args.record, step, "fast"))
+        a_cpu, cpu = _children_cpu_s() - cpu, _children_cpu_s()
+        b = compiled_case(args.settle, args.record, h)
+        b_cpu = _children_cpu_s() - cpu
+        walls.append(a["process_wall_s"] / b["process_wall_s"])
+        cpus.append(a_cpu / b_cpu)
+        print(f"    pair {len(walls)}: Exudyn fast {a['process_wall_s']:.2f} s ({a_cpu:.2f} s CPU), compiled "
+              f"{b['process_wall_s']:.2f} s ({b_cpu:.2f} s CPU): {walls[-1]:.3f} of its wall, {cpus[-1]:.3f} of its CPU")
+    wall, cpu = statistics.median(walls), statistics.median(cpus)
+    print(f"  Exudyn fast / compiled over {len(walls)} interleaved pairs: wall median {wall:.3f} "
+          f"(min {min(walls):.3f}, max {max(walls):.3f}), CPU median {cpu:.3f} (min {min(cpus):.3f}, "
+          f"max {max(cpus):.3f}) ({'PASS' if wall <= 1.0 else 'FAIL'}: limit 1.0, goal 0.8)")
+    figures["compiled_pairs"] = {"wall_ratios": walls, "cpu_ratios": cpus, "wall_median": wall, "cpu_median": cpu}
+    return 0
 
 
 def scipy_comparison(args, profiles, cases, simulated, figures) -> int:

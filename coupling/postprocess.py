@@ -3,9 +3,11 @@
 One post-processor for every gearbox (a chain of stages; the paper's single stage is a chain of one). It asks
 each element for its part: every stage for its series, mean speeds and lines
 (:mod:`mbs_models.gearbox`'s stage protocol), every fault for its lines (:mod:`mbs_models.faults`), the drive
-for its lines and record. The generator's currents and T_em come from the recorded fluxes and rotor angle by
-the same numpy functions the user functions use (:mod:`electrical.machine`), then everything is low-pass
-filtered and decimated to the output rate so nothing above its Nyquist frequency folds back into the spectra.
+for its lines and record. The generator's currents and T_em come from the recorded fluxes and rotor angle: by
+the run kernel's own lines compiled over every sample when the run's kernels were compiled
+(:func:`electrical.machine_kernel.compiled_machine_series`), else by :mod:`electrical.machine`'s numpy forms
+(the same to rounding); then everything is low-pass filtered and decimated to the output rate so nothing
+above its Nyquist frequency folds back into the spectra.
 """
 from __future__ import annotations
 
@@ -37,7 +39,20 @@ RPM = 30.0 / math.pi
 
 
 def _version(package: str) -> str:
-    """A package's installed version without importing it (scipy's import alone costs 0.1-0.6 s)."""
+    """A package's installed version without importing it (scipy's import alone costs 0.1-0.6 s): from the name
+    of its ``<name>-<version>.dist-info`` directory on sys.path (what importlib.metadata finds first, without
+    its parse of the METADATA file, 0.01 s), else importlib.metadata's answer."""
+    import os
+    import sys
+    prefix = package.replace("-", "_").lower() + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for name in names:
+            if name.endswith(".dist-info") and name.lower().startswith(prefix):
+                return name[len(prefix):-len(".dist-info")]
     from importlib.metadata import PackageNotFoundError, version
     try:
         return version(package)
@@ -181,9 +196,8 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         rotor_speed = _stored(mbs, items.rotor_sensors[1])[:, 1] + items.rotor_reference_speed
     if not np.all(np.isfinite(rotor_angle)):
         raise RunDiverged(float(t_all[-1]), "the generator rotor", "non-finite state")
-    theta_el = gen.pole_pairs * rotor_angle
-    i_all = machine_currents(gen, psi, theta_el)
-    fast = {"T_em": electromagnetic_torque_from_flux(gen, psi, theta_el),
+    t_em, i_all = _machine_series(gen, psi, rotor_angle, _compiled_kernels_ran(gearbox.stages))
+    fast = {"T_em": t_em,
             **{name: i_all[:, k] for k, name in enumerate(("i_sa", "i_sb", "i_sc", "i_ra", "i_rb", "i_rc"))}, **fast}
     rotor_circuit = getattr(items, "rotor_circuit", None)
     fed = rotor_circuit is not None and rotor_circuit.kind != "shorted"   # a shorted rotor's result stays today's
@@ -195,7 +209,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
     series = {name: _decimate(values, d)[first // d:][:n_rec] if d > 1 else values[keep][:n_rec]
               for name, values in fast.items()}
     time = t_all[keep][:n_rec]
-    series["v_sa"] = phase_voltages(grid, time)[:, 0]
+    series["v_sa"] = phase_voltages(grid, time, phases=1)[:, 0]
     for name, values in slow.items():
         series[name] = values[keep][:n_rec]
     if not alone:
@@ -278,6 +292,25 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
         metadata.update(_drive_record(mbs, items, t_all[rec], speed_all[rec], time,
                                       angle_all[keep][:n_rec], speed_all[keep][:n_rec], series, metadata))
     return RunResult(time=time, series=series, lines=lines, metadata=metadata)
+
+
+def _compiled_kernels_ran(stages) -> bool:
+    """True when a stage ran on compiled kernels (then the post-processing's series are compiled too)."""
+    return any(getattr(st.extra.get("kernels"), "backend", None) == "numba" for st in stages
+               if isinstance(getattr(st, "extra", None), dict))
+
+
+def _machine_series(gen, psi, rotor_angle, compiled: bool):
+    """(T_em [N·m], the six phase currents [A], samples × 6) from the fluxes and the rotor's mechanical angle:
+    eq. (9) and i = L(θ)⁻¹ψ at θ = P·angle; compiled (electrical.machine_kernel.compiled_machine_series, the
+    run kernel's own lines) when the run's kernels were, else numpy (the same to rounding)."""
+    if compiled:
+        from electrical.machine_kernel import compiled_machine_series
+        out = compiled_machine_series(gen, psi, rotor_angle)
+        if out is not None:
+            return out
+    theta_el = gen.pole_pairs * rotor_angle
+    return electromagnetic_torque_from_flux(gen, psi, theta_el), machine_currents(gen, psi, theta_el)
 
 
 def _series_name(name: str, prefix: str) -> str:

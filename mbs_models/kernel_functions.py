@@ -127,10 +127,15 @@ class PairKernels:
 def exudyn_pair_functions(kernels: PairKernels, container=None) -> tuple[Callable, Callable]:
     """(forceUserFunction, jacobianUserFunction) of a parallel pair's ObjectGenericODE2: the kernels on Exudyn's
     lists, the Jacobian filled into one reused array and returned in ``container`` (an exudyn.MatrixContainer)
-    or as the array."""
+    or as the array (compiled kernels: as C builtins where available, :mod:`mbs_models.kernel_native`)."""
     import numpy as np
     force, jacobian, extra = kernels.force, kernels.jacobian, kernels.arguments
     matrix = np.zeros((kernels.size, kernels.size))
+    if kernels.backend == "numba":  # compiled kernels: the same two functions as C builtins, if available
+        from . import kernel_native
+        native = kernel_native.pair_user_functions(kernels, matrix, container)
+        if native is not None:
+            return native
 
     def force_function(mbs, t, item, q, q_t):
         return force(t, *q, *q_t, *extra)
@@ -169,7 +174,11 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
         is needed;
     ``container`` : an ``exudyn.MatrixContainer`` to return the Jacobian in (filled from one reused array
         by the kernel, handed over without converting a numpy array or a list), or None to return the array;
-    ``state`` : the kernels' state array when they were generated with ``trapezoid`` (mbs_models.flux_trapezoid)."""
+    ``state`` : the kernels' state array when they were generated with ``trapezoid`` (mbs_models.flux_trapezoid).
+
+    With compiled kernels (backend 'numba') the two functions are C builtins made from the same kernel text
+    (:mod:`mbs_models.kernel_native`; the same results to the bit, no Python frame a call) where that path is
+    available, else the Python functions below around the compiled kernels."""
     force, jacobian = kernels.force, kernels.jacobian
     size = kernels.layout["size"]
     import numpy as np
@@ -179,14 +188,21 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
     period = max(1, every // 2)  # the Jacobian is called once a step, the force twice
     counter = [period]
 
+    def watch(mbs, t):
+        check = hook[0]
+        if check is not None and not check(mbs, t):
+            raise StepHookStopped(t)
+
+    native = _native_flux_form_functions(kernels, tail[len(kernels.arguments):], matrix, watch, period, container)
+    if native is not None:
+        return native
+
     def force_function(mbs, t, item, q, q_t):
         return force(t, *q, *q_t, *tail)
 
     def watch_now(mbs, t):
         counter[0] = period
-        watch = hook[0]
-        if watch is not None and not watch(mbs, t):
-            raise StepHookStopped(t)
+        watch(mbs, t)
 
     if container is None:
         def jacobian_function(mbs, t, item, q, q_t, f_ode2, f_ode2_t):
@@ -207,3 +223,14 @@ def exudyn_flux_form_functions(kernels: FluxFormKernels, rotor_voltage, hook: li
             return container
     return force_function, jacobian_function
 
+
+
+def _native_flux_form_functions(kernels: FluxFormKernels, arrays: tuple, matrix, watch: Callable, period: int,
+                                container) -> tuple[Callable, Callable] | None:
+    """The same two user functions as C builtins for compiled kernels
+    (:func:`mbs_models.kernel_native.flux_form_user_functions`), or None (the plain-Python backend, or that path
+    off or unavailable: the functions above serve, with the same results)."""
+    if kernels.backend != "numba":
+        return None
+    from . import kernel_native
+    return kernel_native.flux_form_user_functions(kernels, arrays, matrix, watch, period, container)

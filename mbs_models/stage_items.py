@@ -75,15 +75,34 @@ class PlanetaryStageItems:
         return (self.node_sun, self.node_carrier, *self.node_planets, *ring)
 
     def coordinates(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order."""
-        angles, speeds = self._recorded(mbs)
+        """(time [s], angles [rad], speeds [rad/s]) recorded by the node sensors, columns in coordinate order;
+        made once per read of the sensors (the post-processing asks three times)."""
+        recorded = self._recorded(mbs)
+        cached = self.extra.get("_coordinates")
+        if cached is not None and cached[0] is recorded:
+            return cached[1]
+        out = self._coordinates_of(*recorded)
+        self.extra["_coordinates"] = (recorded, out)
+        return out
+
+    def _coordinates_of(self, angles, speeds) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         col = -1  # planar nodes store (x, y, θ): the rotation is the last column
         t = angles[0][:, 0]
-        q = np.column_stack([a[:, col] for a in angles])
-        w = np.column_stack([v[:, col] for v in speeds])
+        # column by column into column-major arrays (a column of the result is contiguous): as recorded (the
+        # compiled mesh histories read these), then with the reference motion, the same sums as q + Ω t
+        n, m = t.shape[0], len(angles)
+        q, w = np.empty((n, m), order="F"), np.empty((n, m), order="F")
+        for k, (a, v) in enumerate(zip(angles, speeds)):
+            q[:, k], w[:, k] = a[:, col], v[:, col]
+        self.extra["_deviations"] = (q, w)
         if self.reference_speeds:
-            ref = np.asarray(self.reference_speeds)[None, :]
-            q, w = q + ref * t[:, None], w + ref
+            ref = [float(x) for x in self.reference_speeds]
+            qa, wa = np.empty((n, m), order="F"), np.empty((n, m), order="F")
+            for k in range(m):
+                np.multiply(t, ref[k], out=qa[:, k])
+                qa[:, k] += q[:, k]
+                np.add(w[:, k], ref[k], out=wa[:, k])
+            q, w = qa, wa
         return t, q, w
 
     def node_states(self, mbs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -129,6 +148,13 @@ class PlanetaryStageItems:
             t, q, w = self.node_states(mbs)
             return planar_mesh_deflections_and_forces(self.law, q, w, t)
         t, q, w = self.coordinates(mbs)
+        kern = self.extra.get("kernels")
+        if kern is not None and kern.backend == "numba":  # compiled kernels ran: the compiled history too
+            from .kernel_history import compiled_mesh_history
+            history = compiled_mesh_history(self.law, self.reference_speeds, self.node_ring is not None, t,
+                                            *self.extra["_deviations"])
+            if history is not None:
+                return history
         return mesh_deflections_and_forces(self.law, q, w, t)
 
     def kinetic_energy(self, speeds: np.ndarray) -> np.ndarray:
