@@ -34,20 +34,33 @@ def test_only_an_all_rigid_layout_is_reduced():
     assert planar_model(models_of(ring))["translation_coordinates"][-1] == "ring"
 
 
-@pytest.fixture(scope="module")
-def paper_runs():
-    """The paper's preset (all supports rigid) at full load, fast profile, 0.2 s + 1 s (shorter records keep
-    the constrained model's start transient: 0.02 dB at 0.2 s + 0.5 s): planar (reduced) and planar
-    unreduced (rigid supports as constraints)."""
+# the short form by default; the full one (0.2 s + 1 s: every line, f_sg and f_p too, within 0.01 dB) is slow
+FORMS = {"short": dict(settle_time=0.05, record_time=0.2, resolution=5.0),
+         "full": dict(settle_time=0.2, record_time=1.0, resolution=1.0)}
+
+
+@pytest.fixture(scope="module", params=["short", pytest.param("full", marks=pytest.mark.slow)])
+def paper_runs(request):
+    """The paper's preset (all supports rigid) at full load, fast profile: planar (reduced) and planar
+    unreduced (rigid supports as constraints). 'full' is 0.2 s + 1 s; 'short' 0.05 s + 0.2 s, whose record still
+    holds the constrained model's start transient at the low lines (f_sg 0.39, f_p 0.57 dB apart, measured) while the mesh
+    lines agree within 3e-4 dB and T_em's series within 1.4e-6 of its peak."""
     params = get_preset("daneshi_far_2012")
-    protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast")
-    return (run_drivetrain(params, protocol, fidelity="planar"),
+    protocol = RunProtocol(solver_profile="fast", **FORMS[request.param])
+    runs = (run_drivetrain(params, protocol, fidelity="planar"),
             run_drivetrain(params, protocol, fidelity="planar", reduce_rigid_supports=False))
+    return (*runs, request.param)
+
+
+def _low_line(line) -> bool:
+    """A line below 100 Hz (the rotations' lines and their sidebands near f_s), which a short record gives
+    together with the start's transient."""
+    return line.predicted_hz < 100.0 if line.signal == "torque" else abs(line.predicted_hz - 50.0) < 100.0
 
 
 def test_the_reduced_planar_run_says_what_it_did(paper_runs):
     from coupling.run import run_summary
-    reduced, unreduced = paper_runs
+    reduced, unreduced, _ = paper_runs
     summary = run_summary(reduced)  # gearsig run --json
     assert summary["fidelity"] == "planar" and summary["planar_model"] == reduced.metadata["planar_model"]
     assert summary["reaction_force_N"] == reduced.metadata["reaction_force_N"]
@@ -66,11 +79,12 @@ def test_the_reduced_run_gives_the_constrained_model_line_table(paper_runs):
     the same mean mesh forces within 1e-4 of their value (measured: the constrained model's lie 3e-5 above
     the reduced one's) and the same mesh-force history
     within 1e-3 of its peak (measured 4e-4)."""
-    reduced, unreduced = paper_runs
+    reduced, unreduced, form = paper_runs
     assert len(reduced.lines) == len(unreduced.lines) >= 11
     for a, b in zip(reduced.lines, unreduced.lines):
         assert (a.signal, a.name) == (b.signal, b.name)
-        assert a.level_db == pytest.approx(b.level_db, abs=0.01), (a.signal, a.name, a.level_db, b.level_db)
+        within = 1.0 if form == "short" and _low_line(a) else 0.01  # short: f_sg 0.39, f_p 0.57 dB measured
+        assert a.level_db == pytest.approx(b.level_db, abs=within), (a.signal, a.name, a.level_db, b.level_db)
     for key, force in unreduced.metadata["mean_mesh_force_N"].items():
         assert reduced.metadata["mean_mesh_force_N"][key] == pytest.approx(force, rel=1e-4)
     # the same series (all rigid: no bearing series; both report the supports' reactions)
@@ -85,7 +99,7 @@ def test_the_reduced_run_reports_the_rigid_pins_reactions(paper_runs):
     """F_reaction_planet<i>_x, _y (the force a planet puts on its pin): their tangential part balances the
     carrier torque on average, N a F_t = −T_c (the pins hold the carrier back), and their radial part holds
     the meshes' radial push and the centripetal force m_p a ω_c²."""
-    reduced, _ = paper_runs
+    reduced, _, _ = paper_runs
     s, gb = reduced.series, get_preset("daneshi_far_2012").gearbox
     n, a = gb.number_of_planets, gb.centre_distance
     t_c = reduced.metadata["start"]["carrier_torque_Nm"]
