@@ -93,15 +93,22 @@ def test_the_minimal_kernel_is_the_full_kernel_along_the_pin_motion(gearbox):
     assert scale > 1e7
 
 
-@pytest.fixture(scope="module")
-def floating_sun_runs():
+# the short form by default; the full one (0.2 s + 1 s: every line 20 dB above its floor within 0.01 dB) is slow
+FORMS = {"short": dict(settle_time=0.05, record_time=0.2, resolution=5.0),
+         "full": dict(settle_time=0.2, record_time=1.0, resolution=1.0)}
+
+
+@pytest.fixture(scope="module", params=["short", pytest.param("full", marks=pytest.mark.slow)])
+def floating_sun_runs(request):
     """The paper's stage with its sun on a 1e8 N/m bearing and planet 0's pin 0.05 µm ahead (half its static
-    mesh deflection: the sun floats to even the shares out), full load, fast profile, 0.2 s + 1 s at 4e-5 s:
-    minimal and full."""
+    mesh deflection: the sun floats to even the shares out), full load, fast profile, at 4e-5 s: minimal and
+    full; 'full' 0.2 s + 1 s, 'short' 0.05 s + 0.2 s (whose record holds the start's transient at the lines
+    below 100 Hz)."""
     params = dataclasses.replace(get_preset("daneshi_far_2012"), gearbox=floating(), fidelity="planar",
                                  faults=(PlanetPositionError(0, 5e-8),))
-    protocol = RunProtocol(settle_time=0.2, record_time=1.0, resolution=1.0, solver_profile="fast", step_rule="fixed")
-    return run_drivetrain(params, protocol), run_drivetrain(params, protocol, reduce_rigid_supports=False)
+    protocol = RunProtocol(solver_profile="fast", step_rule="fixed", **FORMS[request.param])
+    return (run_drivetrain(params, protocol), run_drivetrain(params, protocol, reduce_rigid_supports=False),
+            request.param)
 
 
 def test_the_floating_sun_run_in_minimal_coordinates_is_the_full_models(floating_sun_runs):
@@ -109,7 +116,7 @@ def test_the_floating_sun_run_in_minimal_coordinates_is_the_full_models(floating
     within 1 dB (the torque's f_c, 10 dB above a floor at -178 dB re 26 N m: 0.43 dB); the sun's bearing
     force within 1e-3 of its peak (about 6 N, the force that evens out the planets' shares) and the same
     load-sharing factor; the metadata says that only the sun translates."""
-    minimal, full = floating_sun_runs
+    minimal, full, form = floating_sun_runs
     assert minimal.metadata["planar_model"]["translation_coordinates"] == ["sun"]
     assert minimal.metadata["planar_model"]["elastic_bearings"]["mesh_kernel"] == ["sun"]
     assert len(full.metadata["planar_model"]["translation_coordinates"]) == 5
@@ -117,7 +124,9 @@ def test_the_floating_sun_run_in_minimal_coordinates_is_the_full_models(floating
     for a, b in zip(full.lines, minimal.lines):
         assert (a.signal, a.name) == (b.signal, b.name)
         near_floor = min(a.above_floor_db, b.above_floor_db) < 20.0
-        assert b.level_db == pytest.approx(a.level_db, abs=1.0 if near_floor else 0.01), (a.signal, a.name)
+        low = a.predicted_hz < 100.0 if a.signal == "torque" else abs(a.predicted_hz - 50.0) < 100.0
+        loose = near_floor or (form == "short" and low)  # the short record's start transient
+        assert b.level_db == pytest.approx(a.level_db, abs=1.0 if loose else 0.01), (a.signal, a.name)
     for axis in "xy":
         force = full.series[f"F_bearing_sun_{axis}"]
         peak = np.abs(force).max()
