@@ -284,6 +284,9 @@ def run_drivetrain(params: DrivetrainParameters, protocol: RunProtocol | None = 
                         newton_tolerance=_newton_tolerance(protocol, items, mbs))
     # the mesh laws: a kernel backend or 'none', the first stage's (the paper's one stage)
     statistics["kernels"] = items.gearbox.models[0].kernel_backend(items.stage)
+    # how the connectors' user functions ran (C++ called by Exudyn directly, C builtins, Python) and why not faster
+    from mbs_models.kernel_native import user_function_tiers
+    statistics.update(user_function_tiers(mbs))
     result = post_process(mbs, params, protocol, items)
     check_steady_start(params, result.metadata)  # a start that was no steady state gives a transient: refused
     result.metadata["solver_statistics"] = statistics

@@ -133,7 +133,7 @@ def exudyn_pair_functions(kernels: PairKernels, container=None) -> tuple[Callabl
     matrix = np.zeros((kernels.size, kernels.size))
     if kernels.backend == "numba":  # compiled kernels: the same two functions as C builtins, if available
         from . import kernel_native
-        native = kernel_native.pair_user_functions(kernels, matrix, container)
+        native = kernel_native.pair_user_functions(kernels, matrix, container, direct=True)
         if native is not None:
             return native
 
@@ -233,4 +233,4 @@ def _native_flux_form_functions(kernels: FluxFormKernels, arrays: tuple, matrix,
     if kernels.backend != "numba":
         return None
     from . import kernel_native
-    return kernel_native.flux_form_user_functions(kernels, arrays, matrix, watch, period, container)
+    return kernel_native.flux_form_user_functions(kernels, arrays, matrix, watch, period, container, direct=True)

@@ -50,12 +50,14 @@ def enabled() -> bool:
 # The wrapper: Exudyn's user functions of the flux form
 # ---------------------------------------------------------------------------------------------------------
 
-def _module_tail(function: str, doc: str) -> str:
-    """The C module's method table (its one function) and init function."""
+def _module_tail(function: str, doc: str, init: str = "") -> str:
+    """The C module's method table (its one function) and init function (``init``: C statements run on the new
+    module ``m`` before it is returned)."""
     return (f'static PyMethodDef METHODS[] = {{\n    {{"{function}", {function}, METH_VARARGS, "{doc}"}},\n'
             "    {NULL, NULL, 0, NULL}\n};\n\n"
             f'static struct PyModuleDef MODULE = {{PyModuleDef_HEAD_INIT, "{EXTENSION_NAME}", NULL, -1, METHODS}};'
-            f"\n\nPyMODINIT_FUNC PyInit_{EXTENSION_NAME}(void) {{ return PyModule_Create(&MODULE); }}\n")
+            f"\n\nPyMODINIT_FUNC PyInit_{EXTENSION_NAME}(void)\n{{\n    PyObject *m = PyModule_Create(&MODULE);\n"
+            f"    if (!m) return NULL;\n{init}    return m;\n}}\n")
 
 
 _WRAPPER = r"""
@@ -106,6 +108,13 @@ static int read_vector(PyObject *v, double *x, Py_ssize_t n)
     return PyErr_Occurred() ? -1 : 0;
 }
 
+/* the kernels' scalar arguments: t, q, q_t (then f_ode2, f_ode2_t for the Jacobian), the runtime floats */
+static void force_values(Bound *b, double *x, double *out)
+{
+    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
+    k_force(x, b->data, b->n1, b->len, out);
+}
+
 /* forceUserFunction(mbs, t, item, q, q_t) -> tuple of the size generalized forces */
 static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -119,8 +128,7 @@ static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_
     x[0] = PyFloat_AsDouble(args[1]);
     if (x[0] == -1.0 && PyErr_Occurred()) return NULL;
     if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
-    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
-    k_force(x, b->data, b->n1, b->len, out);
+    force_values(b, x, out);
     /* The tuple of the previous call, when nobody but this function holds it or its floats any more (Exudyn
        has read it into its vector and let it go), takes the new values in place: no object is allocated.
        Nothing can see the change; anything still holding it gets a new tuple instead. */
@@ -150,30 +158,29 @@ static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_
     return r;
 }
 
-/* jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) -> the container (or the array), filled */
-static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* The Jacobian at x (t, q, q_t, f_ode2, f_ode2_t filled): the watchdog when due (``mbs``, or ``system(context)``
+   when ``mbs`` is NULL: the C++ tier makes the system's Python object only then), the kernel, and the container
+   (or the array) as a new reference; NULL with an exception set when the watchdog raises. */
+static PyObject *jacobian_values(Bound *b, double *x, PyObject *mbs, PyObject *(*system)(const void *),
+                                 const void *context)
 {
-    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
-    if (!b) return NULL;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError,
-                        "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) takes 7 arguments");
-        return NULL;
-    }
     if (--b->counter <= 0) {
         b->counter = b->period;
         if (b->watch != Py_None) {
-            PyObject *r = PyObject_CallFunctionObjArgs(b->watch, args[0], args[1], NULL);
+            PyObject *owned = NULL;
+            if (!mbs) {
+                owned = mbs = system(context);
+                if (!mbs) return NULL;
+            }
+            PyObject *t = PyFloat_FromDouble(x[0]);
+            PyObject *r = t ? PyObject_CallFunctionObjArgs(b->watch, mbs, t, NULL) : NULL;
+            Py_XDECREF(t);
+            Py_XDECREF(owned);
             if (!r) return NULL;
             Py_DECREF(r);
         }
     }
-    double x[3 + 2 * SIZE + 64], dummy[1];
-    x[0] = PyFloat_AsDouble(args[1]);
-    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
-    x[1 + 2 * SIZE] = PyFloat_AsDouble(args[5]);
-    x[2 + 2 * SIZE] = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred()) return NULL;
+    double dummy[1];
     for (Py_ssize_t k = 0; k < b->nruntime; k++) x[3 + 2 * SIZE + k] = b->runtime[k];
     k_jacobian(x, b->data, b->n1, b->len, dummy);
     if (b->container == Py_None) {
@@ -186,6 +193,57 @@ static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssi
     Py_INCREF(b->container);
     return b->container;
 }
+
+/* jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) -> the container (or the array), filled */
+static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
+    if (!b) return NULL;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) takes 7 arguments");
+        return NULL;
+    }
+    double x[3 + 2 * SIZE + 64];
+    x[0] = PyFloat_AsDouble(args[1]);
+    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
+    x[1 + 2 * SIZE] = PyFloat_AsDouble(args[5]);
+    x[2 + 2 * SIZE] = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    return jacobian_values(b, x, args[0], NULL, NULL);
+}
+
+/* The C++ tier's entry points (mbs_models.kernel_cpp): the same bodies on plain arrays, for functions that
+   Exudyn calls without entering Python. The force touches no Python object. */
+static void entry_force(void *bound, double t, const double *q, const double *q_t, double *out)
+{
+    double x[1 + 2 * SIZE + 64];
+    x[0] = t;
+    memcpy(x + 1, q, SIZE * sizeof(double));
+    memcpy(x + 1 + SIZE, q_t, SIZE * sizeof(double));
+    force_values((Bound *)bound, x, out);
+}
+
+static PyObject *entry_jacobian(void *bound, PyObject *(*system)(const void *), const void *context, double t,
+                                const double *q, const double *q_t, double f_ode2, double f_ode2_t)
+{
+    double x[3 + 2 * SIZE + 64];
+    x[0] = t;
+    memcpy(x + 1, q, SIZE * sizeof(double));
+    memcpy(x + 1 + SIZE, q_t, SIZE * sizeof(double));
+    x[1 + 2 * SIZE] = f_ode2;
+    x[2 + 2 * SIZE] = f_ode2_t;
+    return jacobian_values((Bound *)bound, x, NULL, system, context);
+}
+
+/* the table the C++ tier reads from the module's capsule ``cpp_entry`` (layout: mbs_models.kernel_cpp) */
+typedef struct {
+    int version, size;
+    void (*force)(void *, double, const double *, const double *, double *);
+    PyObject *(*jacobian)(void *, PyObject *(*)(const void *), const void *, double, const double *,
+                          const double *, double, double);
+} Entry;
+static Entry ENTRY = {1, SIZE, entry_force, entry_jacobian};
 
 static PyMethodDef FORCE_DEF = {"force_function", (PyCFunction)(void (*)(void))force_function, METH_FASTCALL,
                                 "forceUserFunction(mbs, t, item, q, q_t) of the flux form (compiled)"};
@@ -249,7 +307,9 @@ static PyObject *user_functions(PyObject *module, PyObject *args)
 }
 
 """ + _module_tail("user_functions", "user_functions(runtime, arrays, matrix, watch, period, fill, container)"
-                                   " -> (force, jacobian)")
+                                   " -> (force, jacobian)",
+                   '    if (PyModule_AddObject(m, "cpp_entry", PyCapsule_New(&ENTRY, "gearsig_native.entry", NULL)) < 0) {\n'
+                   "        Py_DECREF(m);\n        return NULL;\n    }\n")
 
 
 def flux_form_c_source(source: str, size: int, runtime: int, arrays: int) -> str:
@@ -511,8 +571,8 @@ def load_module(cache: str, name: str, c_source: Callable[[], str]):
     return module
 
 
-def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | None, period: int, container
-                             ) -> tuple[Callable, Callable] | None:
+def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | None, period: int, container,
+                             direct: bool = False) -> tuple[Callable, Callable] | None:
     """(forceUserFunction, jacobianUserFunction) of the flux form's connector as C builtins, from the text of
     ``kernels`` (a :class:`mbs_models.kernel_functions.FluxFormKernels`), bound to the 1-D float64 ``arrays``
     after the runtime floats (the rotor voltages [V], the trapezoidal flux state), the Jacobian array
@@ -520,18 +580,21 @@ def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | N
     ``exudyn.MatrixContainer``, or returned itself when ``container`` is None) and the watchdog
     ``watch(mbs, t)``, called every ``period`` Jacobian calls (it raises to stop the solver; None: none). The
     same arithmetic as :func:`mbs_models.kernel_functions.exudyn_flux_form_functions`' Python functions, to the
-    bit. None when this path is off or unavailable (:func:`load_module`)."""
+    bit. ``direct``: the same functions as C++ functions that Exudyn calls without entering Python
+    (:mod:`mbs_models.kernel_cpp`) where that tier is available (called from Python they need the system).
+    None when this path is off or unavailable (:func:`load_module`)."""
     return _user_functions(kernels.source, kernels.layout["size"], kernels.arguments, arrays, matrix, watch,
-                           period, container)
+                           period, container, direct)
 
 
-def pair_user_functions(kernels, matrix, container) -> tuple[Callable, Callable] | None:
+def pair_user_functions(kernels, matrix, container, direct: bool = False) -> tuple[Callable, Callable] | None:
     """The same for a parallel pair's kernels (:class:`mbs_models.kernel_functions.PairKernels`, no arrays,
     no watchdog): :func:`mbs_models.kernel_functions.exudyn_pair_functions`' two functions as C builtins."""
-    return _user_functions(kernels.source, kernels.size, kernels.arguments, (), matrix, None, 1, container)
+    return _user_functions(kernels.source, kernels.size, kernels.arguments, (), matrix, None, 1, container, direct)
 
 
-def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, watch, period: int, container):
+def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, watch, period: int, container,
+                    direct: bool):
     from . import kernel_cache
     name = _module_name(source, _WRAPPER, (size, len(arguments), len(arrays)))
     module = load_module(kernel_cache.cache_directory(), name,
@@ -539,5 +602,49 @@ def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, wa
     if module is None:
         return None
     fill = container.SetWithDenseMatrix if container is not None else None
-    return module.user_functions(tuple(float(a) for a in arguments), tuple(arrays), matrix,
-                                 watch if watch is not None else None, int(period), fill, container)
+    functions = module.user_functions(tuple(float(a) for a in arguments), tuple(arrays), matrix,
+                                      watch if watch is not None else None, int(period), fill, container)
+    if not direct:
+        return functions
+    from . import kernel_cpp  # the tier above: the same functions called by Exudyn without entering Python
+    bound = kernel_cpp.bind(functions, module.cpp_entry)
+    return functions if bound is None else bound
+
+
+def user_function_tier(function) -> str:
+    """How a connector's user function runs: 'c++' (called by Exudyn without entering Python,
+    :mod:`mbs_models.kernel_cpp`), 'c' (a C builtin of this module), 'python' (a Python function: the
+    readable law, or the glue around numba's kernels) or 'none'."""
+    from . import kernel_cpp
+    if function is None or function == 0:
+        return "none"
+    if kernel_cpp.is_direct(function):
+        return "c++"
+    if getattr(function, "__name__", None) in ("force_function", "jacobian_function") \
+            and type(function).__name__ == "builtin_function_or_method":
+        return "c"
+    return "python"
+
+
+def user_function_tiers(mbs) -> dict:
+    """The tiers of the user functions of every ObjectGenericODE2 of ``mbs`` (the stages' and pairs'
+    connectors): {'user_functions': the slowest tier among them ('c++', 'c', 'python'), and, when compiled
+    kernels run below the C++ tier, 'user_functions_note': why (:func:`mbs_models.kernel_cpp.unavailable_reason`)}."""
+    order = ("c++", "c", "python")
+    tiers = set()
+    for k in range(mbs.systemData.NumberOfObjects()):
+        if mbs.GetObject(k).get("objectType") != "GenericODE2":
+            continue
+        for parameter in ("forceUserFunction", "jacobianUserFunction"):
+            value = mbs.GetObjectParameter(k, parameter)
+            tier = user_function_tier(value.get("function") if isinstance(value, dict) else value)
+            if tier != "none":
+                tiers.add(tier)
+    if not tiers:
+        return {}
+    slowest = max(tiers, key=order.index)
+    out = {"user_functions": slowest}
+    if slowest == "c":
+        from . import kernel_cpp
+        out["user_functions_note"] = kernel_cpp.unavailable_reason() or "every C++ slot was taken"
+    return out
