@@ -173,7 +173,20 @@ def _kernel_form_run(spec: dict, seconds: float, variant: str) -> dict:
     params = _gearbox_variant(spec.get("planets", 3))
     protocol = RunProtocol(**dict(spec["protocol"], settle_time=0.0, record_time=seconds, resolution=1.0 / seconds))
     mbs = exu.SystemContainer().AddSystem()
-    items = add_drivetrain(mbs, params, protocol, mesh_modifiers=_modifiers(spec, params))
+    # 'builtins' and 'counted': the user functions one tier down, as C builtins (GEARSIG_KERNEL_CPP=0), so that
+    # Python calls them as Exudyn would without the C++ tier (mbs_models.kernel_cpp)
+    below = variant in ("builtins", "counted")
+    saved = os.environ.get("GEARSIG_KERNEL_CPP")
+    if below:
+        os.environ["GEARSIG_KERNEL_CPP"] = "0"
+    try:
+        items = add_drivetrain(mbs, params, protocol, mesh_modifiers=_modifiers(spec, params))
+    finally:
+        if below:
+            if saved is None:
+                del os.environ["GEARSIG_KERNEL_CPP"]
+            else:
+                os.environ["GEARSIG_KERNEL_CPP"] = saved
     kern = items.stage.extra["flux_form"]
     connector = items.stage.mesh_connectors[0]
     size = kern.layout["size"]
@@ -192,7 +205,7 @@ def _kernel_form_run(spec: dict, seconds: float, variant: str) -> dict:
             return wrapper
         mbs.SetObjectParameter(connector, "forceUserFunction", counted("force", force))
         mbs.SetObjectParameter(connector, "jacobianUserFunction", counted("jacobian", jacobian))
-    elif variant != "full":
+    elif variant not in ("full", "builtins"):
         # the connector's forces at the start, frozen
         q0, v0 = [0.0] * size, [0.0] * size
         f0 = kern.layout["fluxes"]
@@ -249,7 +262,11 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     fill, about 1 µs a Jacobian call, which the crossings hold), and the bodies alone are the builtins called
     on the recorded inputs (Exudyn's lists read, the tuple built and the container filled included)."""
     import statistics
+
+    from mbs_models.kernel_native import user_function_tier
     runs = {"full": [], "stand-in": [], "stand-in x2": []}
+    if user_function_tier(_kernel_form_run(spec, 0.01, "full")["functions"]["force"]) == "c++":
+        runs["builtins"] = []  # the same run a tier down: what the C++ tier saves
     last = None
     for _ in range(rounds):
         for variant in runs:
@@ -285,7 +302,12 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
             best = min(best, (time.perf_counter() - start) / len(args_list))
         body[name] = 1e6 * best * last["calls_per_step"][name]
     crossings = med["stand-in x2"] - med["stand-in"]
-    return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": med["stand-in"] - crossings,
+    tier = user_function_tier(runs["full"][-1]["functions"]["force"])
+    direct = {}
+    if "builtins" in med:  # the C++ tier: no crossing for the force calls, the Jacobian's object return left
+        direct = {"builtins_us_per_step": med["builtins"], "direct_saving_us_per_step": med["builtins"] - med["full"]}
+    return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": med["stand-in"] - crossings, "tier": tier,
+            **direct,
             "crossings_us_per_step": crossings, "python_us_per_step": med["full"] - med["stand-in"],
             "kernel_bodies_us_per_step": body, "calls_per_step": last["calls_per_step"],
             "bodies": "native user functions" if native else "compiled kernels",
@@ -409,6 +431,19 @@ def machine() -> str:
 def print_split(r: dict) -> None:
     split = r.get("split")
     if not split:
+        return
+    if split.get("form") == "kernel" and "builtins_us_per_step" in split:
+        # the C++ tier (mbs_models.kernel_cpp): the force calls cross into no Python; the Jacobian returns an object
+        bodies = split["kernel_bodies_us_per_step"]
+        cpp = split["cpp_us_per_step"]
+        print(f"    per step {split['us_per_step']:5.1f} µs (short runs, medians) = Exudyn's C++ {cpp:5.1f} + the user "
+              f"functions as C++ functions Exudyn calls directly (mbs_models.kernel_cpp; their bodies, the Jacobian's "
+              f"container fill and its object handed back) {split['us_per_step'] - cpp:4.1f}; "
+              f"the same a tier down, as C builtins Exudyn calls through Python: {split['builtins_us_per_step']:5.1f} "
+              f"({split['direct_saving_us_per_step']:4.1f} µs more: the crossings; three Python stand-ins cost "
+              f"{split['crossings_us_per_step']:4.1f}); the builtins alone, called on recorded inputs: "
+              + ", ".join(f"{k} {v:.1f} ({split['calls_per_step'][k]:.2f} calls)" for k, v in bodies.items())
+              + f" [kernels: {split['kernels']}; Newton/step full {split['newton_per_step']['full']:.2f}]")
         return
     if split.get("form") == "kernel":
         bodies = split["kernel_bodies_us_per_step"]

@@ -628,23 +628,28 @@ def user_function_tier(function) -> str:
 
 def user_function_tiers(mbs) -> dict:
     """The tiers of the user functions of every ObjectGenericODE2 of ``mbs`` (the stages' and pairs'
-    connectors): {'user_functions': the slowest tier among them ('c++', 'c', 'python'), and, when compiled
-    kernels run below the C++ tier, 'user_functions_note': why (:func:`mbs_models.kernel_cpp.unavailable_reason`)}."""
+    connectors): {'user_functions': the slowest tier among them ('c++', 'c', 'python'),
+    'user_functions_by_connector': {object name: its force function's tier}, and, when compiled kernels run
+    below the C++ tier, 'user_functions_note': why (:func:`mbs_models.kernel_cpp.unavailable_reason`)}."""
     order = ("c++", "c", "python")
-    tiers = set()
+    by_connector = {}
     for k in range(mbs.systemData.NumberOfObjects()):
-        if mbs.GetObject(k).get("objectType") != "GenericODE2":
+        item = mbs.GetObject(k)
+        if item.get("objectType") != "GenericODE2":
             continue
+        tiers = []
         for parameter in ("forceUserFunction", "jacobianUserFunction"):
             value = mbs.GetObjectParameter(k, parameter)
             tier = user_function_tier(value.get("function") if isinstance(value, dict) else value)
             if tier != "none":
-                tiers.add(tier)
-    if not tiers:
+                tiers.append(tier)
+        if tiers:
+            by_connector[item.get("name") or str(k)] = max(tiers, key=order.index)
+    if not by_connector:
         return {}
-    slowest = max(tiers, key=order.index)
-    out = {"user_functions": slowest}
-    if slowest == "c":
+    slowest = max(by_connector.values(), key=order.index)
+    out = {"user_functions": slowest, "user_functions_by_connector": by_connector}
+    if "c" in by_connector.values():
         from . import kernel_cpp
         out["user_functions_note"] = kernel_cpp.unavailable_reason() or "every C++ slot was taken"
     return out
