@@ -35,12 +35,7 @@ turns the tier off. pybind11 is needed at build time only (the ``fast`` extra).
 from __future__ import annotations
 
 import os
-import re
-import shutil
-import subprocess
 import sys
-import sysconfig
-import tempfile
 from typing import Callable
 
 CPP_ENVIRONMENT = "GEARSIG_KERNEL_CPP"
@@ -276,11 +271,12 @@ def _versions() -> dict[str, str] | None:
     """What the shim's machine code depends on: Python, Exudyn, pybind11 and the internals id; None without
     pybind11 or Exudyn."""
     try:
-        from importlib.metadata import version
-        import exudyn  # noqa: F401  (its module registers the internals the shim must share)
+        import platform
+
+        import exudyn  # its module registers the internals the shim must share
         import pybind11
-        return {"python": sys.implementation.cache_tag, "machine": sysconfig.get_platform(),
-                "exudyn": version("exudyn"), "pybind11": pybind11.__version__, "internals": _exudyn_internals_id()}
+        return {"python": sys.implementation.cache_tag, "machine": f"{sys.platform}-{platform.machine()}",
+                "exudyn": exudyn.__version__, "pybind11": pybind11.__version__, "internals": _exudyn_internals_id()}
     except Exception:  # noqa: BLE001 (not installed: the tier is unavailable)
         return None
 
@@ -289,6 +285,8 @@ def _exudyn_internals_id() -> str:
     """The id of the pybind11 internals Exudyn's module registered (``__pybind11_internals_v4_gcc_libstdcpp_
     cxxabi1019__``: internals version, compiler, library and C++ ABI), or '' if none is visible."""
     import builtins
+    import re
+    import sysconfig
     ids = [k for k in vars(builtins) if k.startswith("__pybind11_internals_v")]  # internals version 4
     if ids:
         return ids[0]
@@ -305,6 +303,7 @@ def _exudyn_internals_id() -> str:
 
 def _internals_macros(internals: str) -> list[str]:
     """The compiler definitions that make the shim's pybind11 use the internals ``internals``."""
+    import re
     found = re.fullmatch(r"__pybind11_internals_v(\d+)(_gcc|_clang|_icc|_msvc|_mingw|_pgi|_gcc_cygwin)"
                          r"(_libstdcpp|_libcpp|)(_[a-z]+\d+)?__", internals)
     if not found:
@@ -328,6 +327,8 @@ def shim_path(cache: str) -> str | None:
 
 def _compiler() -> list[str]:
     """The C++ compiler: $CXX, else Python's own build's, else c++ or g++ on the path."""
+    import shutil
+    import sysconfig
     for candidate in (os.environ.get("CXX"), sysconfig.get_config_var("CXX"), "c++", "g++", "clang++"):
         if candidate:
             words = candidate.split()
@@ -337,6 +338,11 @@ def _compiler() -> list[str]:
 
 
 def _compile(path: str) -> None:
+    import shutil
+    import subprocess
+    import sysconfig
+    import tempfile
+
     import pybind11
 
     from . import kernel_aot
