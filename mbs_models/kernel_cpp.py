@@ -525,6 +525,10 @@ def bind(functions: tuple[Callable, Callable], entry) -> tuple[Callable, Callabl
     if module is None:
         return None
     bound = module.bind(functions[0].__self__, entry)
+    if bound is None:  # every slot taken: systems that died in reference cycles may still hold some
+        import gc
+        gc.collect()
+        bound = module.bind(functions[0].__self__, entry)
     return None if bound is None else tuple(bound)
 
 
