@@ -373,7 +373,9 @@ def _compile(path: str) -> None:
 def _verify(path: str) -> None:
     """Run the shim at ``path`` under Exudyn in a child process (a crash there is only a failed check); raise
     RuntimeError with the child's account when any check fails."""
-    child = [sys.executable, "-c", f"import sys; sys.path.insert(0, {os.path.dirname(os.path.dirname(os.path.abspath(__file__)))!r}); "
+    import subprocess
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # where mbs_models lives
+    child = [sys.executable, "-c", f"import sys; sys.path.insert(0, {root!r}); "
              f"from mbs_models import kernel_cpp; kernel_cpp._check({path!r})"]
     try:
         done = subprocess.run(child, capture_output=True, text=True, timeout=120,

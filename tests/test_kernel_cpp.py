@@ -106,6 +106,18 @@ def test_slots_are_given_back_when_the_functions_die():
     del j
     gc.collect()
     assert shim.slots_in_use() == before
+    # every slot taken: the builtins serve (a run still runs), and a slot given back is taken again
+    held = []
+    while shim.slots_in_use() < kernel_cpp.SLOTS:
+        held.append(kernel_native.flux_form_user_functions(kern, (np.zeros(3), new_state(0.3)), np.zeros((7, 7)),
+                                                           None, 1, None, direct=True))
+    f, _ = kernel_native.flux_form_user_functions(kern, (np.zeros(3), new_state(0.3)), np.zeros((7, 7)), None, 1,
+                                                  None, direct=True)
+    assert kernel_native.user_function_tier(f) == "c"
+    held.pop()
+    f, _ = kernel_native.flux_form_user_functions(kern, (np.zeros(3), new_state(0.3)), np.zeros((7, 7)), None, 1,
+                                                  None, direct=True)
+    assert kernel_native.user_function_tier(f) == "c++"
 
 
 def _short_run(grc=False):
