@@ -338,19 +338,15 @@ def _compiler() -> list[str]:
 
 
 def _compile(path: str) -> None:
-    import shutil
     import subprocess
     import sysconfig
-    import tempfile
 
     import pybind11
 
-    from . import kernel_aot
+    from .kernel_native import build_module
     versions = _versions()
-    directory = os.path.dirname(path)
-    os.makedirs(directory, mode=0o700, exist_ok=True)
-    build = tempfile.mkdtemp(dir=directory, prefix="cpp-build-")
-    try:
+
+    def make(build: str) -> str:
         source = os.path.join(build, SHIM_NAME + ".cpp")
         with open(source, "w") as f:
             f.write(_SHIM)
@@ -362,12 +358,8 @@ def _compile(path: str) -> None:
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode != 0:
             raise RuntimeError(f"the C++ compiler failed: {' '.join(command[:2])}: {done.stderr.strip()[-400:]}")
-        _verify(staged)
-        digest = kernel_aot._file_hash(staged)
-        os.replace(staged, path)
-        kernel_aot._write_atomically(path + ".sha256", digest.encode())
-    finally:
-        shutil.rmtree(build, ignore_errors=True)
+        return staged
+    build_module(path, "cpp-build-", make, check=_verify)
 
 
 def _verify(path: str) -> None:
@@ -466,11 +458,8 @@ def unavailable_reason() -> str | None:
     path = shim_path(kernel_cache.cache_directory())
     if path is None:
         return "pybind11 is not installed (the 'fast' extra)"
-    marker = os.path.join(os.path.dirname(path), _UNAVAILABLE)
-    if os.path.exists(marker):
-        with open(marker, errors="replace") as f:
-            return f.read().strip() or "unknown"
-    return None
+    from .kernel_native import recorded_reason
+    return recorded_reason(path, _UNAVAILABLE)
 
 
 def shim():
@@ -480,42 +469,23 @@ def shim():
         return None
     if _SHIM_MODULE:
         return _SHIM_MODULE[0]
-    from . import kernel_aot, kernel_cache
+    from . import kernel_cache
+    from .kernel_native import compile_or_record
     module = None
     path = shim_path(kernel_cache.cache_directory())
     if path is not None:
         module = _import(path)
-        if module is None and unavailable_reason() is None:
-            try:
-                _compile(path)
-            except Exception as error:  # noqa: BLE001 (no compiler, a compile error, a failed check: C builtins)
-                try:
-                    os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
-                    kernel_aot._write_atomically(os.path.join(os.path.dirname(path), _UNAVAILABLE),
-                                                 f"{type(error).__name__}: {error}".encode())
-                except OSError:
-                    pass  # nothing to remember it in: the next run tries again
-            else:
-                module = _import(path)
+        # no compiler, a compile error or a failed check: recorded, and the C builtins serve
+        if module is None and unavailable_reason() is None and compile_or_record(path, _UNAVAILABLE,
+                                                                                 lambda: _compile(path)):
+            module = _import(path)
     _SHIM_MODULE.append(module)
     return module
 
 
 def _import(path: str):
-    import importlib.util
-
-    from . import kernel_aot
-    try:
-        with open(path + ".sha256") as f:
-            expected = f.read().strip()
-        if kernel_aot._file_hash(path) != expected:
-            return None
-        spec = importlib.util.spec_from_file_location(SHIM_NAME, path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-    except (OSError, ImportError):
-        return None
+    from .kernel_native import import_verified
+    return import_verified(path, SHIM_NAME)
 
 
 def bind(functions: tuple[Callable, Callable], entry) -> tuple[Callable, Callable] | None:

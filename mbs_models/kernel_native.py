@@ -473,15 +473,32 @@ def module_path(cache: str, name: str) -> str | None:
     return os.path.join(base, name, EXTENSION_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
 
 
+def build_module(path: str, prefix: str, make: Callable[[str], str], check: Callable[[str], None] | None = None
+                 ) -> None:
+    """Build an extension module into ``path`` whole or not at all: ``make(directory)`` builds it in a new
+    private directory beside ``path`` and returns the file; ``check(file)`` may refuse it (by raising) before
+    it is moved into place with its SHA-256 beside it (what :func:`import_verified` checks)."""
+    directory = os.path.dirname(path)
+    os.makedirs(directory, mode=0o700, exist_ok=True)
+    build = tempfile.mkdtemp(dir=directory, prefix=prefix)
+    try:
+        staged = make(build)
+        if check is not None:
+            check(staged)
+        digest = kernel_aot._file_hash(staged)
+        os.replace(staged, path)
+        kernel_aot._write_atomically(path + ".sha256", digest.encode())
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+
+
 def _compile(path: str, c_source: str) -> None:
     with warnings.catch_warnings():  # numba.pycc is "pending deprecation": expected (as in kernel_aot)
         warnings.simplefilter("ignore")
         from numba.pycc.platform import Toolchain
     tool = Toolchain()
-    directory = os.path.dirname(path)
-    os.makedirs(directory, mode=0o700, exist_ok=True)
-    build = tempfile.mkdtemp(dir=directory, prefix="native-build-")
-    try:
+
+    def make(build: str) -> str:
         c_file = os.path.join(build, EXTENSION_NAME + ".c")
         with open(c_file, "w") as f:
             f.write(c_source)
@@ -492,11 +509,8 @@ def _compile(path: str, c_source: str) -> None:
         staged = os.path.join(build, os.path.basename(path))
         tool.link_shared(staged, objects, tool.get_python_libraries(), tool.get_python_library_dirs(),
                          export_symbols=["PyInit_" + EXTENSION_NAME])
-        digest = kernel_aot._file_hash(staged)
-        os.replace(staged, path)
-        kernel_aot._write_atomically(path + ".sha256", digest.encode())
-    finally:
-        shutil.rmtree(build, ignore_errors=True)
+        return staged
+    build_module(path, "native-build-", make)
 
 
 # a change of the translation that the kernel text and the wrapper's text do not show asks for a new number
@@ -515,15 +529,16 @@ _LOADED: dict[str, object] = {}
 _MARKER = "unavailable-native"
 
 
-def _import_module(path: str, name: str):
-    """The module at ``path`` if its hash file matches its content and it imports, else None."""
+def import_verified(path: str, module_name: str):
+    """The extension module at ``path`` (imported as ``module_name``) if the SHA-256 beside it matches its
+    content and it imports, else None: the bytes hashed are the bytes executed."""
     import importlib.util
     try:
         with open(path + ".sha256") as f:
             expected = f.read().strip()
         if kernel_aot._file_hash(path) != expected:
             return None
-        spec = importlib.util.spec_from_file_location(f"{name}.{EXTENSION_NAME}", path)
+        spec = importlib.util.spec_from_file_location(module_name, path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         return module
@@ -531,16 +546,40 @@ def _import_module(path: str, name: str):
         return None
 
 
-def unavailable_reason(cache: str, name: str) -> str | None:
-    """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
-    path = module_path(cache, name)
-    if path is None:
-        return "numba is not installed"
-    marker = os.path.join(os.path.dirname(path), _MARKER)
+def _import_module(path: str, name: str):
+    """The native module at ``path`` of kernel module ``name`` (:func:`import_verified`)."""
+    return import_verified(path, f"{name}.{EXTENSION_NAME}")
+
+
+def recorded_reason(path: str, marker: str) -> str | None:
+    """Why an earlier attempt found no module for ``path``, as it wrote in the file ``marker`` beside it, or None."""
+    marker = os.path.join(os.path.dirname(path), marker)
     if os.path.exists(marker):
         with open(marker, errors="replace") as f:
             return f.read().strip() or "unknown"
     return None
+
+
+def compile_or_record(path: str, marker: str, compile_: Callable[[], None]) -> bool:
+    """``compile_()`` (which builds ``path``); True when it did, else the reason is written into the file
+    ``marker`` beside ``path`` (so the failure costs one attempt, not one per run) and False."""
+    try:
+        compile_()
+    except Exception as error:  # noqa: BLE001 (untranslatable, no compiler, a compile error, a failed check)
+        try:
+            os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
+            kernel_aot._write_atomically(os.path.join(os.path.dirname(path), marker),
+                                         f"{type(error).__name__}: {error}".encode())
+        except OSError:
+            pass  # nothing to remember it in: the next run tries again
+        return False
+    return True
+
+
+def unavailable_reason(cache: str, name: str) -> str | None:
+    """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
+    path = module_path(cache, name)
+    return "numba is not installed" if path is None else recorded_reason(path, _MARKER)
 
 
 def load_module(cache: str, name: str, c_source: Callable[[], str]):
@@ -554,18 +593,9 @@ def load_module(cache: str, name: str, c_source: Callable[[], str]):
     if path in _LOADED:
         return _LOADED[path]
     module = _import_module(path, name)
-    if module is None and unavailable_reason(cache, name) is None:
-        try:
-            _compile(path, c_source())
-        except Exception as error:  # noqa: BLE001 (untranslatable, no compiler, a compile error: numba serves)
-            try:
-                os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
-                kernel_aot._write_atomically(os.path.join(os.path.dirname(path), _MARKER),
-                                             f"{type(error).__name__}: {error}".encode())
-            except OSError:
-                pass  # nothing to remember it in: the next run tries again
-        else:
-            module = _import_module(path, name)
+    if module is None and unavailable_reason(cache, name) is None \
+            and compile_or_record(path, _MARKER, lambda: _compile(path, c_source())):  # else numba's functions
+        module = _import_module(path, name)
     if module is not None:
         _LOADED[path] = module
     return module
