@@ -29,6 +29,7 @@ class _Function:
         self.dims = dict(zip(names[scalars:], dims))
         self.locals: list[str] = []
         self.returns: int | None = None
+        self.c_name = node.name
 
     # --- names --------------------------------------------------------------------------------------------
     def _local(self, name: str) -> str:
@@ -176,7 +177,7 @@ class _Function:
     def source(self) -> str:
         body: list[str] = []
         self.statements(self.node.body, 1, body)
-        head = [f"static void k_{self.node.name}(const double *x, double *const *a, const Py_ssize_t *n1, "
+        head = [f"static void k_{self.c_name}(const double *x, double *const *a, const Py_ssize_t *n1, "
                 "const Py_ssize_t *len, double *out)", "{",
                 "    (void)a; (void)n1; (void)len; (void)out;"]
         head += [f"    double v_{n} = x[{k}];" for k, n in enumerate(self.scalars)]
@@ -192,11 +193,16 @@ def _arity_parts(count) -> tuple[int, tuple[int, ...]]:
     return int(floats), tuple(arrays)
 
 
-def translate(source: str, arity: dict) -> tuple[str, dict[str, int | None]]:
+def parameter_counts(source: str) -> dict[str, int]:
+    """The number of parameters of each function of the generated ``source``."""
+    return {node.name: len(node.args.args) for node in ast.parse(source).body if isinstance(node, ast.FunctionDef)}
+
+
+def translate(source: str, arity: dict, names: dict[str, str] | None = None) -> tuple[str, dict[str, int | None]]:
     """C text of the functions of ``arity`` in the generated ``source`` (as
-    :func:`mbs_models.kernel_cache.load_source` reads it): ``static void k_<name>(x, a, n1, len, out)``;
-    returns it with each function's number of returned values (None: it returns none). Raises
-    :class:`Unsupported` for anything outside the generated subset."""
+    :func:`mbs_models.kernel_cache.load_source` reads it): ``static void k_<name>(x, a, n1, len, out)`` (or
+    ``k_<names[name]>``); returns it with each function's number of returned values (None: it returns none).
+    Raises :class:`Unsupported` for anything outside the generated subset."""
     tree = ast.parse(source)
     tables: dict[str, int] = {}
     # the index of a table entry: the truncated float, kept within the table (a non-finite or diverged state
@@ -234,6 +240,7 @@ def translate(source: str, arity: dict) -> tuple[str, dict[str, int | None]]:
             raise Unsupported(f"no function {name}")
         floats, dims = _arity_parts(count)
         fn = _Function(defs[name], floats, dims, tables)
+        fn.c_name = (names or {}).get(name, name)
         lines.append(fn.source())
         returns[name] = fn.returns
     return "\n".join(lines) + "\n", returns

@@ -48,7 +48,14 @@ def exudyn_force_function(kernels: StageKernels, fluxes: Callable[[], Any] | Non
     ``kernels.force``. With a sun torque, ``fluxes()`` returns the six flux linkages [Wb] of the current
     iterate (e.g. a slice of ``mbs.systemData.GetODE1Coordinates()``, as floats). ``record`` (a list of 3)
     receives [t, q, q_t] of every call: the last call of a step is at its converged state, which the next
-    pre-step reads instead of asking Exudyn (one GetNodeOutput costs about 1 µs)."""
+    pre-step reads instead of asking Exudyn (one GetNodeOutput costs about 1 µs).
+
+    Compiled kernels without a sun torque and without ``record`` give the force as Exudyn calls it without
+    entering Python (or as a C builtin; :func:`_native_stage_functions`), with the same numbers."""
+    if not kernels.sun_torque and record is None:
+        native = _native_stage_functions(kernels)
+        if native is not None:
+            return native[0]
     force, extra = kernels.force, kernels.force_arguments
     if kernels.sun_torque:
         if fluxes is None:
@@ -78,10 +85,14 @@ def exudyn_force_function(kernels: StageKernels, fluxes: Callable[[], Any] | Non
 
 
 def exudyn_jacobian_function(kernels: StageKernels) -> Callable:
-    """jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) calling ``kernels.jacobian``."""
+    """jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) calling ``kernels.jacobian`` (compiled
+    kernels without a sun torque: as Exudyn calls it without entering Python, :func:`_native_stage_functions`)."""
     jacobian = kernels.jacobian
     if jacobian is None:
         raise ParameterError("kernels", kernels.backend, "this description has no Jacobian kernel (planar)")
+    native = None if kernels.sun_torque else _native_stage_functions(kernels)
+    if native is not None:
+        return native[1]
     oc, orr = kernels.jacobian_arguments
     import numpy as np
     matrix = np.zeros((kernels.size, kernels.size))  # one array, filled at every call (Exudyn copies it)
@@ -90,6 +101,19 @@ def exudyn_jacobian_function(kernels: StageKernels) -> Callable:
         jacobian(t, *q, f_ode2, f_ode2_t, oc, orr, matrix)
         return matrix
     return jac
+
+
+def _native_stage_functions(kernels: StageKernels) -> tuple[Callable, Callable] | None:
+    """A stage's force and Jacobian (no sun torque) as C++ functions Exudyn calls directly, else as C builtins
+    (:func:`mbs_models.kernel_native.stage_user_functions`; the Jacobian returned as one reused array), or None
+    (the plain-Python backend, no Jacobian kernel, or that path off or unavailable). Each call binds anew: the
+    caller keeps the one function it needs."""
+    if kernels.backend != "numba" or kernels.jacobian is None:
+        return None
+    import numpy as np
+
+    from . import kernel_native
+    return kernel_native.stage_user_functions(kernels, np.zeros((kernels.size, kernels.size)), None, direct=True)
 
 
 # ---------------------------------------------------------------------------

@@ -410,7 +410,8 @@ def _stage_kernels(law: StageMeshLaw, ring_turns: bool, ref4, choice: str, sun_t
 def _kernel_functions(kern, analytic_jacobian: bool, record: list, fluxes=None):
     """(forceUserFunction, {'jacobianUserFunction': ...} or {}) of loaded kernels."""
     from . import kernels as _kernels
-    force = _kernels.exudyn_force_function(kern, fluxes, record)
+    # the record is read only where the generator's torque rides on the connector (the fused separate form)
+    force = _kernels.exudyn_force_function(kern, fluxes, record if fluxes is not None else None)
     return force, ({"jacobianUserFunction": _kernels.exudyn_jacobian_function(kern)} if analytic_jacobian else {})
 
 

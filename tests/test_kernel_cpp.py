@@ -92,6 +92,51 @@ def test_direct_pair_functions_equal_the_builtins_to_the_bit(fidelity):
 
 
 @needs_tier
+@pytest.mark.parametrize("fidelity", ["torsional", "planar"])
+def test_direct_stage_functions_equal_the_generated_text_to_the_bit(fidelity):
+    """A stage's kernels without T_em (the GRC chain's first stage; the torsional Jacobian takes Ω_c, Ω_r
+    instead of the rates, through a C adapter): exudyn_force_function and exudyn_jacobian_function of compiled
+    kernels as C++ functions, against the same text run by Python."""
+    from coupling.presets import get_preset
+    from mbs_models import kernels as K
+    from mbs_models.kernel_functions import exudyn_force_function, exudyn_jacobian_function
+    from mbs_models.kinematics import resolve_mesh_law
+    from tests.test_kernel_native import FAULTS
+    p = get_preset("daneshi_far_2012")
+    law = resolve_mesh_law(p.gearbox, p.generator.rotor_inertia, waveform="smoothed")
+    if fidelity == "planar":
+        desc = law.description(fidelity="planar")
+        desc["ring_body"] = False
+    else:
+        desc = law.description((160.0, 53.6, -64.0, 0.0), False, "torsional")
+        desc["meshes"][1]["modifiers"].append(dict(FAULTS[1]))
+    python = K.compile_kernels(desc, "python")
+    compiled = dataclasses.replace(python, backend="numba")  # the same text, as numba's
+    m = python.size
+    fd, jd = exudyn_force_function(compiled), exudyn_jacobian_function(compiled)
+    fp = exudyn_force_function(python)
+    if fidelity == "planar":  # the planar Jacobian takes the pairs' arguments (mbs_models.stage_functions)
+        from mbs_models.kernel_functions import PairKernels, exudyn_pair_functions
+        _, jp = exudyn_pair_functions(PairKernels("python", python.source, python.force, python.jacobian, m,
+                                                  python.force_arguments))
+    else:
+        jp = exudyn_jacobian_function(python)
+    assert kernel_native.user_function_tier(fd) == kernel_native.user_function_tier(jd) == "c++"
+    assert exudyn_force_function(compiled, record=[None] * 3).__name__ == "plain_recorded"  # a record: Python
+    mbs = _system()
+    rng = np.random.default_rng(11)
+    for trial in range(30):
+        q, v = rng.uniform(-1e-5, 1e-5, m), rng.uniform(-1e-3, 1e-3, m)
+        if fidelity == "planar":
+            q[2::3] += rng.uniform(-3, 3, m // 3)
+        t = float(rng.uniform(0.0, 2.0))
+        q, v = q.tolist(), v.tolist()
+        assert tuple(fd(mbs, t, 0, q, v)) == tuple(fp(None, t, 0, q, v))
+        md = jd(mbs, t, 0, q, v, 0.4, 2.0)
+        assert np.array_equal(md, jp(None, t, 0, q, v, 0.4, 2.0)) and np.abs(md).max() > 0.0
+
+
+@needs_tier
 def test_slots_are_given_back_when_the_functions_die():
     import gc
     kern = _flux_kernels("machine alone")
@@ -147,14 +192,13 @@ def _same_run(a, b):
 @needs_tier
 @pytest.mark.parametrize("grc", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["paper", "grc chain"])
 def test_a_run_with_the_direct_functions_is_the_builtins_run(monkeypatch, grc):
-    """The paper's stage (flux form) and the GRC chain (flux form on its planetary stages, the C++ pair functions
-    on its parallel stage): the same series to the bit as with the C builtins, and the statistics name the
+    """The paper's stage (flux form) and the GRC chain (its planetary stage's kernels, its parallel pairs', the
+    generator's own connector): the same series to the bit as with the C builtins, and the statistics name the
     tier that ran."""
     direct = _short_run(grc)
     tiers = direct.metadata["solver_statistics"]["user_functions_by_connector"]
-    # the chain's first planetary stage carries no fluxes: its connector keeps the Python functions around the
-    # compiled kernels (mbs_models.kernel_functions.exudyn_force_function)
-    expected = {"gearbox_s1_meshes": "python", "gearbox_s2_mesh": "c++", "gearbox_s3_mesh": "c++",
+    # the chain's first planetary stage carries no fluxes: its own kernels' C++ functions
+    expected = {"gearbox_s1_meshes": "c++", "gearbox_s2_mesh": "c++", "gearbox_s3_mesh": "c++",
                 "generator_machine": "c++"} if grc else {"stage_meshes": "c++"}
     assert tiers == expected
     monkeypatch.setenv("GEARSIG_KERNEL_CPP", "0")
