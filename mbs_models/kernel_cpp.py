@@ -1,5 +1,6 @@
-"""The flux form's and the parallel pairs' user functions as C++ functions that Exudyn calls without entering
-Python (docs/model.md section 12.2): the tier above the C builtins of :mod:`mbs_models.kernel_native`.
+"""The connectors' user functions of compiled kernels (the flux form's, the parallel pairs', a stage's without
+T_em) as C++ functions that Exudyn calls without entering Python (docs/model.md section 12.2): the tier above
+the C builtins of :mod:`mbs_models.kernel_native`.
 
 Why: with the C builtins a step of the flux form still crosses into Python three times (two force calls and
 one Jacobian): Exudyn's pybind11 binding makes q and q_t into two Python lists, calls the builtin and reads the
@@ -219,12 +220,13 @@ py::object probe_jacobian(const MainSystem &, double t, int, std::vector<double>
     return probe_matrix;
 }
 
-// a call through Python of a checked function: count it, then do what pybind11 would
-static py::handle (*python_entry)(py::detail::function_call &) = nullptr;
+// a call through Python of a checked function: count it, then do what pybind11 would (its own entry, kept in
+// the record's unused third data word)
+using Entry_ = py::handle (*)(py::detail::function_call &);
 static py::handle counted_entry(py::detail::function_call &call)
 {
     python_calls++;
-    return python_entry(call);
+    return reinterpret_cast<Entry_>(call.func.data[2])(call);
 }
 
 template <typename F>
@@ -232,7 +234,7 @@ static py::object checked(F f)
 {
     py::object function = py::cpp_function(f);
     py::detail::function_record *rec = record_of(function);
-    python_entry = rec->impl;
+    rec->data[2] = reinterpret_cast<void *>(rec->impl);
     rec->impl = counted_entry;
     return function;
 }
@@ -293,7 +295,7 @@ def _exudyn_internals_id() -> str:
     import exudyn
     directory = os.path.dirname(exudyn.__file__)  # later versions keep it in the interpreter's state dict
     for name in sorted(os.listdir(directory)):
-        if name.startswith("exudynCPP.") and name.endswith(tuple(sysconfig.get_config_var("EXT_SUFFIX") or ".so")):
+        if name.startswith("exudynCPP.") and name.endswith((sysconfig.get_config_var("EXT_SUFFIX") or ".so", ".pyd")):
             with open(os.path.join(directory, name), "rb") as f:
                 found = re.search(rb"__pybind11_internals_v\d+_[A-Za-z0-9_]+?__", f.read())
             if found:
