@@ -24,7 +24,7 @@ needs_tier = pytest.mark.skipif(not HAVE_PYBIND11 or kernel_cpp.shim() is None,
 
 
 def _flux_kernels(case):
-    from tests.test_kernel_native import _kernels  # the same kernels as the C builtins' tests (faults, planar)
+    from test_kernel_native import _kernels  # the same kernels as the C builtins' tests (faults, planar)
     return _kernels(case)
 
 
@@ -39,7 +39,7 @@ def test_direct_functions_equal_the_builtins_to_the_bit(case):
     """Called through pybind11's own entry (the system cast to Exudyn's C++ object), the C++ functions run the
     builtins' C bodies on plain arrays: forces, Jacobian and the trapezoidal state's history equal them to the
     bit, over Exudyn's call pattern (force, Jacobian, force a step)."""
-    from tests.test_kernel_native import _states, _watch
+    from test_kernel_native import _states, _watch
     kern = _flux_kernels(case)
     size = kern.layout["size"]
     made = []
@@ -101,7 +101,7 @@ def test_direct_stage_functions_equal_the_generated_text_to_the_bit(fidelity):
     from mbs_models import kernels as K
     from mbs_models.kernel_functions import exudyn_force_function, exudyn_jacobian_function
     from mbs_models.kinematics import resolve_mesh_law
-    from tests.test_kernel_native import FAULTS
+    from test_kernel_native import FAULTS
     p = get_preset("daneshi_far_2012")
     law = resolve_mesh_law(p.gearbox, p.generator.rotor_inertia, waveform="smoothed")
     if fidelity == "planar":
@@ -229,7 +229,7 @@ def test_a_failed_build_leaves_the_builtins_and_says_why(monkeypatch, tmp_path):
     monkeypatch.setenv("GEARSIG_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(kernel_cpp, "_SHIM_MODULE", [])
     monkeypatch.setattr(kernel_cpp, "_compiler", lambda: (_ for _ in ()).throw(RuntimeError("no C++ compiler")))
-    from tests.test_kernel_native import _kernels
+    from test_kernel_native import _kernels
     kern = dataclasses.replace(_kernels("machine alone"), backend="numba")
     f, _ = exudyn_flux_form_functions(kern, np.zeros(3), [None], None, state=new_state(0.3))
     assert kernel_native.user_function_tier(f) == "c"
@@ -240,7 +240,7 @@ def test_a_failed_build_leaves_the_builtins_and_says_why(monkeypatch, tmp_path):
 
 
 def test_the_tier_is_off_by_its_switch_or_without_pybind11(monkeypatch):
-    from tests.test_kernel_native import _kernels
+    from test_kernel_native import _kernels
     kern = dataclasses.replace(_kernels("machine alone"), backend="numba")
     monkeypatch.setenv("GEARSIG_KERNEL_CPP", "0")
     f, j = exudyn_flux_form_functions(kern, np.zeros(3), [None], None, state=new_state(0.3))
