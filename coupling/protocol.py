@@ -9,12 +9,12 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from mbs_models.kernel_cache import KERNEL_CHOICES
 from mbs_models.validation import ParameterError, quantity, require_choice, require_finite, require_positive
 
 SOLVERS = ("generalized_alpha", "rk44")
 STIFFNESS_CHOICES = ("varying", "constant")
 SOLVER_PROFILES = ("fast", "reference")
-KERNEL_CHOICES = ("auto", "numba", "python", "none")
 FAULT_LINES = ("auto", "all")
 FLUX_EQUATIONS = ("auto", "kernel", "separate")  # coupling.solver_settings
 STEP_RULES = ("accuracy", "fixed")  # coupling.solver_settings.choose_run_step
@@ -73,8 +73,9 @@ class RunProtocol:
         broadband floor 70 dB above the lines). With an output shaft the generator torque keeps its
         LoadCoordinate
     kernels : how the fast profile evaluates the mesh law: 'auto' (default; numba when importable, else plain
-        Python), 'numba', 'python' (kernels generated from the law's description, mbs_models.kernels: the same
-        law as straight-line float code, compiled or not) or 'none' (the readable Python user functions). A
+        Python), 'numba', 'c', 'python' (kernels generated from the law's description, mbs_models.kernels: the
+        same law as straight-line float code, compiled by numba, run as Python with the step's user functions
+        compiled by the system C compiler, or run as Python: mbs_models.kernel_cache.resolve_backend) or 'none' (the readable Python user functions). A
         user's stiffness function has no kernel and runs on the readable functions whatever is chosen
     flux_equations : 'auto' (default), 'kernel' or 'separate': the fluxes inside the stage's compiled mesh
         kernel (fast profile, generated kernels, generator on the sun; one Newton iteration a step, no pre-step)

@@ -1,8 +1,9 @@
 """Loading generated kernels: the backend choice, numba compilation and the on-disk cache (docs/model.md
 section 12).
 
-A generated module (:mod:`mbs_models.codegen`) runs as plain Python (``backend='python'``) or is compiled by
-numba (``'numba'``). For numba it is written once to the user's cache directory as
+A generated module (:mod:`mbs_models.codegen`) runs as plain Python (``backend='python'``, and ``'c'``,
+whose C builtins :mod:`mbs_models.kernel_native` builds from the same text) or is compiled by numba
+(``'numba'``). For numba it is written once to the user's cache directory as
 ``gearsig_kernel_<sha256 of its text>.py`` with a trailer that compiles its functions with
 ``numba.njit(signature, cache=True)``, so that numba's own on-disk cache (next to the file, in
 ``__pycache__``) serves the next process the machine code instead of compiling it again (about 2 s a law).
@@ -35,9 +36,10 @@ from typing import Any, Callable
 from . import kernel_aot
 from .validation import ParameterError
 
-BACKENDS = ("numba", "python")
-KERNEL_CHOICES = ("auto", "numba", "python", "none")
-AUTO_ENVIRONMENT = "GEARSIG_AUTO_KERNELS"  # 'python': 'auto' skips numba (short runs, test suites)
+BACKENDS = ("numba", "c", "python")
+KERNEL_CHOICES = ("auto", "numba", "c", "python", "none")
+# 'python' or 'c': the backend 'auto' takes (short runs, test suites: no numba compilation)
+AUTO_ENVIRONMENT = "GEARSIG_AUTO_KERNELS"
 CACHE_ENVIRONMENT = "GEARSIG_CACHE_DIR"
 
 
@@ -49,20 +51,37 @@ def numba_available() -> bool:
 def resolve_backend(choice: str) -> str | None:
     """'auto' → 'numba' when importable, else 'python'; 'none' → None (the readable user functions).
 
-    The environment variable GEARSIG_AUTO_KERNELS = 'python' makes 'auto' take the plain-Python kernels even
-    with numba installed: where runs are so short that compiling a new law (about 2 s) costs more than it
-    saves (a test suite; ``tests/conftest.py`` sets it, and the kernel tests ask for numba by name)."""
+    The backends: 'numba' compiles every generated function (about 2 s a new law, then cached); 'python'
+    runs the generated text as it is; 'c' runs it as Python too, except the parts that
+    :mod:`mbs_models.kernel_native` translates to C (the step's user functions of the flux form and the
+    parallel pairs, and the post-processing's per-sample series), which the interpreter's own C compiler
+    builds (about 0.3 s a law, cached; no numba; where no compiler is found, Python serves).
+
+    The environment variable GEARSIG_AUTO_KERNELS = 'python' or 'c' makes 'auto' take that backend even
+    with numba installed: where runs are so short that compiling a new law with numba costs more than it
+    saves (a test suite: ``tests/conftest.py`` sets 'c', and the kernel tests ask for numba by name)."""
     if choice not in KERNEL_CHOICES:
         raise ParameterError("kernels", choice, "must be one of " + ", ".join(map(repr, KERNEL_CHOICES)))
     if choice == "none":
         return None
     if choice == "auto":
-        if os.environ.get(AUTO_ENVIRONMENT, "").strip().lower() == "python":
-            return "python"
+        forced = os.environ.get(AUTO_ENVIRONMENT, "").strip().lower()
+        if forced in ("python", "c"):
+            return forced
+        if forced and forced != "numba":
+            raise ParameterError(AUTO_ENVIRONMENT, forced, "must be 'numba', 'c' or 'python' (the backend "
+                                                           "'auto' takes), or unset")
         return "numba" if numba_available() else "python"
     if choice == "numba" and not numba_available():
-        raise ParameterError("kernels", choice, "numba is not installed: pip install \".[fast]\" or use 'python'")
+        raise ParameterError("kernels", choice, "numba is not installed: pip install \".[fast]\" or use 'c' "
+                                                "or 'python'")
     return choice
+
+
+def has_c_builtins(backend: str | None) -> bool:
+    """True when runs on ``backend`` take the generated text's C builtins where :mod:`mbs_models.kernel_native`
+    has them ('numba' and 'c'; 'python' stays plain Python throughout)."""
+    return backend in ("numba", "c")
 
 
 def _refuse(path: str, rule: str):
@@ -170,13 +189,13 @@ def load_source(source: str, arity: dict, backend: str = "numba"
     and executes the verified file (numba's cache is keyed on that file, so a second process loads the
     machine code instead of compiling it)."""
     if backend not in BACKENDS:
-        raise ParameterError("kernels", backend, "must be 'numba' or 'python'")
+        raise ParameterError("kernels", backend, "must be one of " + ", ".join(map(repr, BACKENDS)))
     key = (source, backend, tuple(sorted(arity.items())))
     if key in _MODULES:
         return _MODULES[key]
     text = source + _numba_trailer(arity)  # the module file, named after its whole text
     name = module_name(text)
-    if backend == "python":
+    if backend in ("python", "c"):  # 'c': kernel_native builds its C builtins from the same text
         namespace: dict[str, Any] = {"__name__": name}
         exec(compile(source, f"<gearsig kernel {name[15:31]}>", "exec"), namespace)
         out = ({fn: namespace[fn] for fn in arity}, None)

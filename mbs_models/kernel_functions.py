@@ -131,7 +131,8 @@ def exudyn_pair_functions(kernels: PairKernels, container=None) -> tuple[Callabl
     import numpy as np
     force, jacobian, extra = kernels.force, kernels.jacobian, kernels.arguments
     matrix = np.zeros((kernels.size, kernels.size))
-    if kernels.backend == "numba":  # compiled kernels: the same two functions as C builtins, if available
+    from .kernel_cache import has_c_builtins
+    if has_c_builtins(kernels.backend):  # the same two functions as C builtins, if available
         from . import kernel_native
         native = kernel_native.pair_user_functions(kernels, matrix, container)
         if native is not None:
@@ -230,7 +231,8 @@ def _native_flux_form_functions(kernels: FluxFormKernels, arrays: tuple, matrix,
     """The same two user functions as C builtins for compiled kernels
     (:func:`mbs_models.kernel_native.flux_form_user_functions`), or None (the plain-Python backend, or that path
     off or unavailable: the functions above serve, with the same results)."""
-    if kernels.backend != "numba":
+    from .kernel_cache import has_c_builtins
+    if not has_c_builtins(kernels.backend):
         return None
     from . import kernel_native
     return kernel_native.flux_form_user_functions(kernels, arrays, matrix, watch, period, container)

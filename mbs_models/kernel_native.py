@@ -18,11 +18,12 @@ compiler. Every binary operation keeps the text's order and grouping and the C c
 (``-ffp-contract=off``), so the results equal numba's to the last bit (``tests/test_kernel_native.py``). A text
 with anything outside that subset raises :class:`Unsupported`, and the caller keeps numba's functions.
 
-The compiled module lives next to the ahead-of-time kernels (:mod:`mbs_models.kernel_aot`: the same cache
-directory and a SHA-256 sidecar checked before loading): ``gearsig_native_<hash>/gearsig_native.<ext>``, the hash
-of everything its C text is made from. It needs the C compiler numba's ahead-of-time path uses; a failure is
-recorded in ``unavailable-native`` beside it (then the Python functions serve), and ``GEARSIG_KERNEL_NATIVE=0``
-turns the path off.
+The compiled module lives in the kernel cache (:func:`mbs_models.kernel_cache.cache_directory`, with a
+SHA-256 sidecar checked before loading, as the ahead-of-time kernels of :mod:`mbs_models.kernel_aot`):
+``native/<python tag>-<machine>/gearsig_native_<hash>/gearsig_native.<ext>``, the hash of everything its C
+text is made from. It is built by the interpreter's own C compiler (:mod:`mbs_models.c_compiler`; numba is
+not needed, so the ``'c'`` kernel backend has it too); a failure is recorded in ``unavailable-native`` beside
+it (then the Python functions serve), and ``GEARSIG_KERNEL_NATIVE=0`` turns the path off.
 """
 from __future__ import annotations
 
@@ -404,20 +405,24 @@ def run_rows(rows: Callable, t, q, v, runtime: tuple, out, threads: int | None =
 # Compiling and loading
 # ---------------------------------------------------------------------------------------------------------
 
-def module_path(cache: str, name: str) -> str | None:
-    """Where the native module of kernel module ``name`` lives (whether or not it exists yet)."""
+def module_path(cache: str, name: str) -> str:
+    """Where the native module of kernel module ``name`` lives (whether or not it exists yet):
+    ``<cache>/native/<python tag>-<machine>/<name>/``; its machine code depends on both, not on numba."""
     import importlib.machinery
-    base = kernel_aot.toolchain_directory(cache)
-    if base is None:
-        return None
-    return os.path.join(base, name, EXTENSION_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
+    import platform
+    tag = f"{sys.implementation.cache_tag}-{platform.machine() or 'unknown'}"
+    return os.path.join(cache, "native", tag, name, EXTENSION_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+
+# no contraction into fused multiply-adds: the same roundings as numba's code
+_C_FLAGS = ("-ffp-contract=off", "-fno-fast-math", "-w")
 
 
 def _compile(path: str, c_source: str) -> None:
-    with warnings.catch_warnings():  # numba.pycc is "pending deprecation": expected (as in kernel_aot)
-        warnings.simplefilter("ignore")
-        from numba.pycc.platform import Toolchain
-    tool = Toolchain()
+    """Build ``c_source`` into the module at ``path`` (and its SHA-256 sidecar), by the interpreter's own C
+    compiler in one call (:mod:`mbs_models.c_compiler`: 0.3 s for a kernel), or where that names none
+    (Windows) by numba's toolchain."""
+    from . import c_compiler
     directory = os.path.dirname(path)
     os.makedirs(directory, mode=0o700, exist_ok=True)
     build = tempfile.mkdtemp(dir=directory, prefix="native-build-")
@@ -425,18 +430,27 @@ def _compile(path: str, c_source: str) -> None:
         c_file = os.path.join(build, EXTENSION_NAME + ".c")
         with open(c_file, "w") as f:
             f.write(c_source)
-        # no contraction into fused multiply-adds: the same roundings as numba's code
-        flags = [] if sys.platform == "win32" else ["-ffp-contract=off", "-fno-fast-math", "-w"]
-        objects = tool.compile_objects([c_file], build, include_dirs=tool.get_python_include_dirs(),
-                                       extra_cflags=flags)
         staged = os.path.join(build, os.path.basename(path))
-        tool.link_shared(staged, objects, tool.get_python_libraries(), tool.get_python_library_dirs(),
-                         export_symbols=["PyInit_" + EXTENSION_NAME])
+        try:
+            c_compiler.build_extension(c_file, staged, _C_FLAGS)
+        except c_compiler.CompilerUnavailable:
+            _compile_with_numba(c_file, build, staged)
         digest = kernel_aot._file_hash(staged)
         os.replace(staged, path)
         kernel_aot._write_atomically(path + ".sha256", digest.encode())
     finally:
         shutil.rmtree(build, ignore_errors=True)
+
+
+def _compile_with_numba(c_file: str, build: str, staged: str) -> None:
+    with warnings.catch_warnings():  # numba.pycc is "pending deprecation": expected (as in kernel_aot)
+        warnings.simplefilter("ignore")
+        from numba.pycc.platform import Toolchain
+    tool = Toolchain()
+    flags = [] if sys.platform == "win32" else list(_C_FLAGS)
+    objects = tool.compile_objects([c_file], build, include_dirs=tool.get_python_include_dirs(), extra_cflags=flags)
+    tool.link_shared(staged, objects, tool.get_python_libraries(), tool.get_python_library_dirs(),
+                     export_symbols=["PyInit_" + EXTENSION_NAME])
 
 
 # a change of the translation that the kernel text and the wrapper's text do not show asks for a new number
@@ -474,8 +488,6 @@ def _import_module(path: str, name: str):
 def unavailable_reason(cache: str, name: str) -> str | None:
     """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
     path = module_path(cache, name)
-    if path is None:
-        return "numba is not installed"
     marker = os.path.join(os.path.dirname(path), _MARKER)
     if os.path.exists(marker):
         with open(marker, errors="replace") as f:
@@ -489,8 +501,6 @@ def load_module(cache: str, name: str, c_source: Callable[[], str]):
     if not enabled():
         return None
     path = module_path(cache, name)
-    if path is None:
-        return None
     if path in _LOADED:
         return _LOADED[path]
     module = _import_module(path, name)

@@ -5,9 +5,11 @@ import matplotlib
 matplotlib.use("Agg")  # no window, ever
 os.environ.setdefault("MPLBACKEND", "Agg")
 # Test runs are short: compiling each new mesh law with numba (about 2 s, a fresh machine has no kernel cache)
-# would cost more than it saves, so 'auto' takes the plain-Python form of the same generated kernels here;
-# tests/test_kernels.py asks for numba by name and checks that both forms give the same numbers.
-os.environ.setdefault("GEARSIG_AUTO_KERNELS", "python")
+# would cost more than it saves, so 'auto' takes the 'c' backend here: the generated kernels as Python, the
+# step's user functions built by the C compiler (0.3 s a law; without one, Python serves); a step costs a
+# fifth of the plain-Python kernels' (mbs_models.kernel_cache.resolve_backend). tests/test_kernels.py asks for
+# numba and 'python' by name and checks that the forms give the same numbers.
+os.environ.setdefault("GEARSIG_AUTO_KERNELS", "c")
 
 import pytest  # noqa: E402
 

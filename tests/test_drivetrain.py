@@ -269,25 +269,32 @@ def test_acceptance_full_load(full_runs):
         assert constant.line("current", name).above_floor_db >= 20
 
 
-def test_fast_path_gives_the_reference_path_answer(short_run):
+def test_fast_path_gives_the_reference_path_answer():
     """The 'fast' solver profile (fused user functions, analytic Jacobian, matrix flux equations) against
-    the 'reference' profile (one Python user function per part) at the same step."""
-    _, fast, _ = short_run
-    reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **SHORT))
+    the 'reference' profile (one Python user function per part) at the same step; 1.05 s of simulated time
+    (the reference path's readable functions take about 0.2 ms a step), which leaves 7 lines 20 dB or more
+    above their floor."""
+    brief = dict(settle_time=0.05, record_time=1.0, resolution=1.0)
+    fast = run_drivetrain(PAPER, RunProtocol(**brief))
+    reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **brief))
     assert fast.metadata["protocol"]["solver_profile"] == "fast"
     assert fast.metadata["solver_statistics"]["solver_path"] == "fast"
     assert reference.metadata["solver_statistics"]["solver_path"] == "reference"
     # the default fast path evaluates the mesh law with the generated kernels (mbs_models.kernels)
-    assert fast.metadata["solver_statistics"]["kernels"] in ("numba", "python")
+    assert fast.metadata["solver_statistics"]["kernels"] in ("numba", "c", "python")
     assert reference.metadata["solver_statistics"]["kernels"] == "none"
     assert fast.metadata["solver_statistics"]["newton_iterations"] < reference.metadata["solver_statistics"][
         "newton_iterations"]
     # the fast profile's fluxes in the kernel take one Newton iteration a step (relative tolerance 1e-4), which
     # leaves about 3e-6 of the mean torque (1e-8: 1e-11, two iterations; coupling.solver_settings)
     assert fast.metadata["mean_torque_Nm"] == pytest.approx(reference.metadata["mean_torque_Nm"], rel=5e-6)
+    compared = 0
     for a, b in zip(fast.lines, reference.lines):
         assert (a.signal, a.name) == (b.signal, b.name)
-        assert abs(a.level_db - b.level_db) <= 0.05, (a, b)
+        if min(a.above_floor_db, b.above_floor_db) >= 20.0:  # a line in the window's skirt is not data
+            assert abs(a.level_db - b.level_db) <= 0.05, (a, b)
+            compared += 1
+    assert compared >= 5
     assert np.max(np.abs(fast.series["T_em"] - reference.series["T_em"])) < 1e-4 * 26.0
 
 

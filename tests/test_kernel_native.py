@@ -185,6 +185,32 @@ def test_compiled_kernels_take_the_native_functions_unless_turned_off(monkeypatc
     assert type(f).__name__ == "function"
 
 
+@pytest.mark.parametrize("backend, builtin", [("c", True), ("python", False)])
+def test_the_c_backend_takes_the_native_functions_and_python_does_not(backend, builtin):
+    kern = dataclasses.replace(_kernels("machine alone"), backend=backend)
+    f, _ = exudyn_flux_form_functions(kern, np.zeros(3), [None], None, state=new_state(0.3))
+    assert (type(f).__name__ == "builtin_function_or_method") == builtin
+
+
+def test_a_run_on_the_c_backend_is_the_python_backends_to_the_bit():
+    """The whole fast-profile run (fluxes in the kernel) with the step's user functions as C builtins and as
+    the generated text run by Python: the same states to the last bit (the C text keeps every operation's
+    order and contracts nothing), and the same line table to the printed digit."""
+    from coupling.protocol import RunProtocol
+    from coupling.run import run_drivetrain
+    protocol = dict(settle_time=0.0, record_time=0.2, resolution=5.0)
+    runs = {k: run_drivetrain(PAPER, RunProtocol(kernels=k, **protocol)) for k in ("c", "python")}
+    assert {k: r.metadata["solver_statistics"]["kernels"] for k, r in runs.items()} == {"c": "c", "python": "python"}
+    for signal in ("T_em", "i_sa", "omega_sun"):
+        assert np.array_equal(runs["c"].series[signal], runs["python"].series[signal]), signal
+    # the mesh force comes from the compiled history on 'c' and from numpy on 'python': a deflection is a
+    # small difference of large angles, so their roundings differ by up to about 1e-16 × angle / deflection
+    force_c, force_python = runs["c"].series["F_sp0"], runs["python"].series["F_sp0"]
+    assert np.max(np.abs(force_c - force_python)) <= 1e-8 * np.max(np.abs(force_python))
+    assert [(l.name, round(l.level_db, 2)) for l in runs["c"].lines] == \
+        [(l.name, round(l.level_db, 2)) for l in runs["python"].lines]
+
+
 
 HISTORY_FAULTS = {(0, "sp"): [FAULTS[0], {"kind": "te_offset", "value": 3e-6}],
                   (1, "rp"): [FAULTS[1], {"kind": "te_sine", "amplitude": 2e-6, "period": 34.0, "phase": 0.7}],

@@ -575,7 +575,7 @@ def test_planar_drive_train_with_the_kernel_equals_the_readable_one():
                              reduce_rigid_supports=False)
             for k in ("auto", "none")}
     assert runs["none"].metadata["solver_statistics"]["kernels"] == "none"
-    assert runs["auto"].metadata["solver_statistics"]["kernels"] in ("numba", "python")
+    assert runs["auto"].metadata["solver_statistics"]["kernels"] in ("numba", "c", "python")
     for signal in ("T_em", "i_sa", "F_sp0", "F_rp1"):
         base = runs["none"].series[signal]
         assert np.max(np.abs(runs["auto"].series[signal] - base)) <= 1e-7 * np.max(np.abs(base)), signal

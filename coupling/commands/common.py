@@ -80,8 +80,9 @@ def add_protocol_arguments(parser) -> None:
                              "(the readable path); their line tables agree within 0.02 dB (0.011 dB measured on the full-load case, 1 s + 10 s; README)")
     parser.add_argument("--kernels", choices=KERNEL_CHOICES, default=defaults.kernels,
                         help="how the fast profile evaluates the mesh law: 'auto' (default: generated kernels "
-                             "compiled by numba when installed, else run as plain Python), 'numba', 'python', or "
-                             "'none' (the readable Python functions)")
+                             "compiled by numba when installed, else run as plain Python), 'numba', 'c' (the "
+                             "step's user functions compiled by the system C compiler, about 0.3 s a law, the "
+                             "rest plain Python: short runs), 'python', or 'none' (the readable Python functions)")
     parser.add_argument("--flux-equations", choices=("auto", "kernel", "separate"), default=defaults.flux_equations,
                         help="'kernel': the generator's fluxes inside the compiled mesh kernel (one Newton "
                              "iteration a step, ψ by the trapezoidal rule, about two thirds of the time; its "
