@@ -194,13 +194,13 @@ def test_stage_2_pinion_crack_short_grc_run(grc):
     assert np.isfinite(result.series["T_em"]).all()
 
 
-def _rises(settle, record):
+def _rises(settle, record, step_rule="accuracy"):
     """{(signal, name): (rise over the healthy run at the same bin [dB], B's height above its floor [dB], B's
     line)} of every fault line, from gearsig compare's table (coupling.compare.compare_results)."""
     from coupling.compare import compare_results
     from coupling.run import run_drivetrain
     params = load_config(GRC)
-    protocol = RunProtocol(settle_time=settle, record_time=record, resolution=1.0 / record)
+    protocol = RunProtocol(settle_time=settle, record_time=record, resolution=1.0 / record, step_rule=step_rule)
     healthy = run_drivetrain(params, protocol)
     faulty = run_drivetrain(dataclasses.replace(params, faults=(_crack(),)), protocol)
     table = {(l.signal, l.name): l for l in faulty.lines}
@@ -210,8 +210,8 @@ def _rises(settle, record):
 
 def test_pinion_crack_line_rises_short():
     """Short form (0.4 s record, 2.5 Hz bins), through the compare table: the crack's harmonics 2f_pinf and
-    3f_pinf rise ≥ 10 dB."""
-    rises = _rises(0.05, 0.4)
+    3f_pinf rise ≥ 10 dB (at the given 4e-5 s: a 10 dB rise is not a matter of the step rule's 0.1 dB)."""
+    rises = _rises(0.05, 0.4, step_rule="fixed")
     assert {name for _, name in rises} == {"s2.f_pinf", "s2.2f_pinf", "s2.3f_pinf", "s2.f_m-f_pinf", "s2.f_m+f_pinf",
                                            "s2.f_m-2f_pinf", "s2.f_m+2f_pinf", "fs-s2.f_pinf", "fs+s2.f_pinf"}
     assert rises[("torque", "s2.2f_pinf")][0] >= 10.0 and rises[("torque", "s2.3f_pinf")][0] >= 10.0

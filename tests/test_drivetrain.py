@@ -233,7 +233,7 @@ def test_run_without_out_writes_nothing(tmp_path, monkeypatch):
 
 
 def test_paper_command_short_form(tmp_path):
-    protocol = RunProtocol(settle_time=0.1, record_time=1.0, resolution=1.0)
+    protocol = RunProtocol(settle_time=0.05, record_time=0.5, resolution=2.0)
     written = reproduce_paper(PAPER, tmp_path, workers=2, protocol=protocol, loads=(0.5, 1.0))
     for key in ("fig6", "fig7a", "fig7b", "fig7c", "fig8", "fig9", "report", "lines_vs_load"):
         assert written[key].exists(), key

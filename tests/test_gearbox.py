@@ -273,11 +273,12 @@ def test_describe_chain_of_the_api():
 
 
 # ------------------------------------------------------------------------------------------ the run
-def _grc_run(settle: float, record: float, resolution: float):
+def _grc_run(settle: float, record: float, resolution: float, **protocol):
     from coupling.config import load_config
     from coupling.protocol import RunProtocol
     from coupling.run import run_drivetrain
-    return run_drivetrain(load_config(GRC), RunProtocol(settle_time=settle, record_time=record, resolution=resolution))
+    return run_drivetrain(load_config(GRC), RunProtocol(settle_time=settle, record_time=record, resolution=resolution,
+                                                        **protocol))
 
 
 def _check_grc(result, record_floor_db: float, rotation_lines: list[str]):
@@ -302,7 +303,9 @@ def _check_grc(result, record_floor_db: float, rotation_lines: list[str]):
 
 
 def test_grc_short_run_shows_every_stage():
-    result = _grc_run(0.2, 1.0, 1.0)
+    # 0.6 s at the given 4e-5 s ('fixed': line levels within 0.1 dB are not the subject; the slow full run
+    # below takes the step rule's)
+    result = _grc_run(0.1, 0.5, 2.0, step_rule="fixed")
     _check_grc(result, 20.0, ["s2.f_out", "s3.f_out"])
     assert result.metadata["ratio"] == pytest.approx(81.49, rel=1e-4)
     names = [l.name for l in result.lines]

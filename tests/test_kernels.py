@@ -183,6 +183,14 @@ def ref_planar(desc, t, q, v, psi=None):
 
 # --- descriptions ---------------------------------------------------------------------------------------
 
+@pytest.fixture(autouse=True)
+def _numba_by_its_jit(monkeypatch):
+    """numba's kernels here by its JIT alone: compiling each law ahead of time as well (mbs_models.kernel_aot)
+    would double the cost on a fresh machine, and tests/test_kernel_cache.py checks that path's numbers; the
+    on-disk test below turns it on again."""
+    monkeypatch.setenv("GEARSIG_KERNEL_AOT", "0")
+
+
 @pytest.fixture(scope="module")
 def law():
     return resolve_mesh_law(get_preset("daneshi_far_2012").gearbox, 0.43)

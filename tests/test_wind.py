@@ -33,7 +33,7 @@ from mbs_models.parameters import stage_inertia
 from mbs_models.validation import ParameterError
 
 WIND = get_preset("wind_4kw")
-FAST = dict(step=2e-4, sample_rate=5000.0, stiffness="constant")  # the mesh is not the subject here
+FAST = dict(step=2e-4, sample_rate=5000.0, stiffness="constant", step_rule="fixed")  # the mesh is not the subject here
 
 
 def cli(argv):
@@ -557,8 +557,9 @@ def test_a_chain_with_a_wind_rotor_gets_the_order_spectrum_and_the_tracks(tmp_pa
     from coupling.outputs import input_series, mesh_orders, write_wind_figures
     from coupling.spectra import line_tracks
     params = get_preset("dfig_2mw")
+    # the step is not the subject: 'fixed' keeps 5e-5 s (the step rule would take a third of it for 0.1 dB)
     result = run_drivetrain(params, RunProtocol(settle_time=0.1, record_time=0.5, resolution=2.0, step=5e-5,
-                                                sample_rate=20000.0))
+                                                sample_rate=20000.0, step_rule="fixed"))
     s1, s2, s3 = params.gearbox.stages
     z_r, z_s = s1.gearbox.ring.teeth, s1.gearbox.sun.teeth
     sun_per_carrier = 1.0 + z_r / z_s  # ring fixed (Willis)
