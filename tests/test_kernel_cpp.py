@@ -176,9 +176,9 @@ def _short_run(grc=False):
         params = load_config(pathlib.Path(__file__).parent.parent / "examples" / "grc_750kw.toml")
     else:
         params = get_preset("daneshi_far_2012")
-    record = 0.05  # compiled kernels by name (the suite's 'auto' takes the plain-Python ones, tests/conftest.py)
+    record = 0.05  # the 'c' backend by name (the generated text's C builtins, no numba compile)
     return run_drivetrain(params, RunProtocol(settle_time=0.02, record_time=record, resolution=1 / record,
-                                              kernels="numba"))
+                                              kernels="c"))
 
 
 def _same_run(a, b):
