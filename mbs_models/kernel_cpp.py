@@ -354,9 +354,11 @@ def _compile(path: str) -> None:
             f.write(_SHIM)
         staged = os.path.join(build, os.path.basename(path))
         includes = [pybind11.get_include(), sysconfig.get_paths()["include"]]
+        # an extension module: Python's own symbols are resolved when it is loaded (macOS must be told)
+        loader = ["-undefined", "dynamic_lookup"] if sys.platform == "darwin" else []
         command = [*_compiler(), "-O2", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden", "-w",
                    "-ffp-contract=off", *_internals_macros(versions["internals"]),
-                   *(f"-I{i}" for i in includes), source, "-o", staged]
+                   *(f"-I{i}" for i in includes), source, *loader, "-o", staged]
         done = subprocess.run(command, capture_output=True, text=True)
         if done.returncode != 0:
             raise RuntimeError(f"the C++ compiler failed: {' '.join(command[:2])}: {done.stderr.strip()[-400:]}")
