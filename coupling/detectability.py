@@ -132,8 +132,8 @@ def detectability(sweep_dir, setup: MeasurementSetup, record: float | None = Non
     import dataclasses
 
     from .compare import FAULT_LINE_NAME
-    from .plots import current_db_reference, torque_db_reference
     from .results import RunResult
+    from .spectra import current_db_reference, torque_db_reference
     sweep_dir = Path(sweep_dir)
     name, cases = _case_results(sweep_dir)
     if len(cases) < 2:

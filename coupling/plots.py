@@ -32,7 +32,8 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
 from .results import write_atomically  # noqa: E402
-from .spectra import DETECTION_DB, Line, Spectrum  # noqa: E402
+# the dB references live with the spectra: the line tables need them without matplotlib
+from .spectra import DETECTION_DB, Line, Spectrum, current_db_reference, torque_db_reference  # noqa: E402,F401
 
 DPI = 120            # figures are laid out and saved at this resolution (label boxes are measured at it)
 LABEL_GID = "line-label"
@@ -40,16 +41,6 @@ LABEL_FONTSIZE = 7
 CAP_DB = -299.0      # levels at or below this are the -300 dB cap of a zero amplitude: not drawn
 MAX_LABEL_ROWS = 7   # beyond this many rows of labels only the detected lines are labelled
 LOAD_STUDY_SPAN_DB = 80.0  # the load-study axes span at most this much below their top
-
-
-def torque_db_reference(rated_torque: float) -> str:
-    """The dB reference of T_em spectra, as every axis, table and report writes it."""
-    return f"dB re {rated_torque:g} N·m"
-
-
-def current_db_reference(supply_hz: float) -> str:
-    """The dB reference of i_sa spectra, as every axis, table and report writes it."""
-    return f"dB re largest line ({supply_hz:g} Hz fundamental)"
 
 
 def _save(fig, path: str | os.PathLike) -> Path:

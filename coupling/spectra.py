@@ -543,3 +543,13 @@ def detected_lines(spectrum: AveragedSpectrum, channel: str, declared: Sequence[
     # the channel's own bins (a Welch segment is shorter than the run's record) may not separate two lines
     out = mark_unresolved(out, df, neighbours_hz=tuple(known_hz))
     return [dataclasses.replace(l, detected=False) if not l.resolved else l for l in out]
+
+
+def torque_db_reference(rated_torque: float) -> str:
+    """The dB reference of T_em spectra, as every axis, table and report writes it."""
+    return f"dB re {rated_torque:g} N·m"
+
+
+def current_db_reference(supply_hz: float) -> str:
+    """The dB reference of i_sa spectra, as every axis, table and report writes it."""
+    return f"dB re largest line ({supply_hz:g} Hz fundamental)"

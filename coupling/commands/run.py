@@ -66,7 +66,6 @@ def remove_if_empty(directories: list[Path]) -> None:
 
 
 def run(args) -> int:
-    from ..outputs import write_run_outputs
     from ..run import Progress, RunDiverged, run_drivetrain, run_summary
     params = apply_fault_arguments(apply_wind_options(load_source(args), args), args)
     protocol = protocol_from_args(args)
@@ -92,7 +91,8 @@ def run(args) -> int:
         raise
     if progress:
         progress.close()
-    if out is not None:
+    if out is not None:  # the figures need matplotlib, whose import costs a run without --out 0.3-0.8 s
+        from ..outputs import write_run_outputs
         write_run_outputs(result, out, params, mat=args.mat)
     for warning in unresolved_warnings(result.lines, protocol):
         print(f"gearsig run: warning: {warning}", file=sys.stderr)
@@ -161,8 +161,7 @@ def unresolved_warnings(lines, protocol) -> list[str]:
 def line_table_text(result, rated_torque: float, supply_hz: float) -> str:
     """The line table as text: signal, line, found frequency, level (with its dB reference), height above
     the local floor; a line less than 6 dB above it is marked not detected, an unresolved one so."""
-    from ..plots import current_db_reference, torque_db_reference
-    from ..spectra import DETECTION_DB
+    from ..spectra import DETECTION_DB, current_db_reference, torque_db_reference
     meta = result.metadata
     speeds = meta["mean_speed_rpm"]
     if len(meta.get("stages", ())) > 1:  # a chain: the first stage's input and the last stage's output
