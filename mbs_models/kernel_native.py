@@ -1,5 +1,5 @@
-"""Generated kernels as C: the flux form's and the parallel pairs' Exudyn user functions as C builtins that
-Exudyn calls directly, and the post-processing's per-sample series (the run's own lines over every solver
+"""Generated kernels as C: the flux form's, the parallel pairs' and the stages' Exudyn user functions as C
+builtins, and the post-processing's per-sample series (the run's own lines over every solver
 sample: :mod:`mbs_models.kernel_history`, :func:`electrical.machine_kernel.compiled_machine_series`)
 (docs/model.md sections 12.2 and 12.4).
 
@@ -9,7 +9,11 @@ lists into about 30 float arguments, and numba's wrapper then parses them one by
 tuple: about 1 µs a call for about 0.15 µs of arithmetic (``benchmarks/run.py`` reports the split). Here the
 same kernel text becomes one C function per kernel, and a small C wrapper reads Exudyn's lists, the runtime
 floats and the arrays (the rotor voltages, the trapezoidal flux state, the Jacobian) bound once, and returns
-the tuple, so a call enters no Python bytecode at all.
+the tuple, so a call enters no Python bytecode at all. Exudyn's binding still makes the lists and reads the
+tuple back (about 1.5 µs a call); the module's plain-array entry points (the capsule ``cpp_entry``) let
+:mod:`mbs_models.kernel_cpp` hand the same bodies to Exudyn as C++ functions it calls without any of that
+(``direct=True``, the user functions' default). A stage's kernels without T_em take the same wrapper, the
+torsional Jacobian's own arguments through a small adapter (:func:`stage_user_functions`).
 
 The translation (:mod:`mbs_models.kernel_c_translation`) is of the generated text itself (:mod:`mbs_models.codegen`: straight-line float arithmetic,
 ``if``/``elif``/``else``, ``cos``/``sin``/``floor``/``int``, float arrays indexed by constants or truncated
