@@ -12,7 +12,7 @@ floats and the arrays (the rotor voltages, the trapezoidal flux state, the Jacob
 the tuple, so a call enters no Python bytecode at all. Exudyn's binding still makes the lists and reads the
 tuple back (about 1.5 µs a call); the module's plain-array entry points (the capsule ``cpp_entry``) let
 :mod:`mbs_models.kernel_cpp` hand the same bodies to Exudyn as C++ functions it calls without any of that
-(``direct=True``, the user functions' default). A stage's kernels without T_em take the same wrapper, the
+(``direct=True``, as :mod:`mbs_models.kernel_functions` asks). A stage's kernels without T_em take the same wrapper, the
 torsional Jacobian's own arguments through a small adapter (:func:`stage_user_functions`).
 
 The translation (:mod:`mbs_models.kernel_c_translation`) is of the generated text itself (:mod:`mbs_models.codegen`: straight-line float arithmetic,
