@@ -17,7 +17,9 @@ Python mesh functions, ``kernels='none'``; 'fast': the default, generated kernel
   (T_em included), the Jacobian and the pre-step (each replayed alone on inputs recorded in a short run,
   times its calls per step); for the fluxes in the kernel into Exudyn's C++, the crossings into Python and the
   user functions' bodies (C builtins, mbs_models.kernel_native; else the Python glue around the compiled
-  kernels), by stand-ins (:func:`kernel_form_split`); the post-processing's share of the mesh histories;
+  kernels), by stand-ins (:func:`kernel_form_split`), and where the user functions are C++ functions Exudyn
+  calls directly (mbs_models.kernel_cpp) the same runs a tier down, as C builtins, for what that saves; the
+  post-processing's share of the mesh histories;
 * the compiled reference of benchmarks/numba_reference.py (the same equations as a numba RK4 at a fixed step
   that resolves the 45 kHz planet modes; 8e-6 s equals 4e-6 s within 0.01 dB), whole process with its
   compiled code cached, healthy and with a cracked planet tooth, and the ratios to it (at most 1.0, goal 0.8);
