@@ -137,6 +137,28 @@ def test_direct_stage_functions_equal_the_generated_text_to_the_bit(fidelity):
 
 
 @needs_tier
+def test_direct_stage_functions_give_the_readable_functions():
+    """The C++ stage functions (a turning ring, geometric phasing, contact loss and faults: test_kernels'
+    richest law) against the readable path's grouped force and analytic Jacobian (mbs_models.stage_functions),
+    to the bodies' rounding (1e-11 of the largest value, as the kernels' own check)."""
+    from test_kernels import assert_close, states, todays_laws
+
+    from mbs_models import kernels as K
+    from mbs_models.kernel_functions import exudyn_force_function, exudyn_jacobian_function
+    from mbs_models.stage_functions import _grouped_force_function, _grouped_jacobian_function
+    law, ring, ref4 = todays_laws()[1], True, (160.0, 53.6, -64.0, 0.0)
+    kern = K.compile_kernels(law.description(ref4, ring), "c")
+    fd, jd = exudyn_force_function(kern), exudyn_jacobian_function(kern)
+    assert kernel_native.user_function_tier(fd) == kernel_native.user_function_tier(jd) == "c++"
+    readable, readable_jacobian = _grouped_force_function(law, ring, ref4), _grouped_jacobian_function(law, ring, ref4)
+    mbs = _system()
+    for t, q, v, _ in states(kern.size, 5, scale=2e-4):
+        q, v = q.tolist(), v.tolist()
+        assert_close(fd(mbs, t, 0, q, v), readable(None, t, 0, q, v), rel=1e-11)
+        assert_close(jd(mbs, t, 0, q, v, 1.1, 0.4), readable_jacobian(None, t, 0, q, v, 1.1, 0.4), rel=1e-11)
+
+
+@needs_tier
 def test_slots_are_given_back_when_the_functions_die():
     import gc
     kern = _flux_kernels("machine alone")
