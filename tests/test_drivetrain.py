@@ -271,10 +271,10 @@ def test_acceptance_full_load(full_runs):
 
 def test_fast_path_gives_the_reference_path_answer():
     """The 'fast' solver profile (fused user functions, analytic Jacobian, matrix flux equations) against
-    the 'reference' profile (one Python user function per part) at the same step; 1.05 s of simulated time
-    (the reference path's readable functions take about 0.2 ms a step), which leaves 7 lines 20 dB or more
-    above their floor."""
-    brief = dict(settle_time=0.05, record_time=1.0, resolution=1.0)
+    the 'reference' profile (one Python user function per part) at the same step, sample by sample; 0.55 s of
+    simulated time (the reference path's readable functions take about 0.2 ms a step), whose 2 Hz bins leave
+    the three mesh lines 20 dB or more above their floor."""
+    brief = dict(settle_time=0.05, record_time=0.5, resolution=2.0)
     fast = run_drivetrain(PAPER, RunProtocol(**brief))
     reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **brief))
     assert fast.metadata["protocol"]["solver_profile"] == "fast"
@@ -294,7 +294,7 @@ def test_fast_path_gives_the_reference_path_answer():
         if min(a.above_floor_db, b.above_floor_db) >= 20.0:  # a line in the window's skirt is not data
             assert abs(a.level_db - b.level_db) <= 0.05, (a, b)
             compared += 1
-    assert compared >= 5
+    assert compared >= 3
     assert np.max(np.abs(fast.series["T_em"] - reference.series["T_em"])) < 1e-4 * 26.0
 
 

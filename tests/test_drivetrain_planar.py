@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SHARED_PLANAR_RUN
 
 from coupling.cli import main
 from coupling.config import load_config
@@ -72,6 +73,7 @@ def planar_example(short_config_run):
     return json.loads(stdout), RunResult.load(out / "run.npz")
 
 
+@SHARED_PLANAR_RUN
 def test_planar_example_runs_planar_from_its_file(planar_example):
     summary, result = planar_example
     assert load_config(PLANAR_BEARINGS).fidelity == "planar"
@@ -80,6 +82,7 @@ def test_planar_example_runs_planar_from_its_file(planar_example):
     assert summary["mean_torque_Nm"] == pytest.approx(-26.0, rel=0.01)
 
 
+@SHARED_PLANAR_RUN
 def test_power_balance_of_the_planar_example(planar_example):
     """Carrier power in = electrical power out + copper losses + mesh, bearing and ring-support damping
     losses + the change of kinetic energy over the record, within 0.5 % (every term from the result)."""
@@ -126,6 +129,7 @@ def test_power_balance_of_the_planar_example(planar_example):
     assert p_out == pytest.approx(p_in, rel=5e-3)
 
 
+@SHARED_PLANAR_RUN
 def test_bearing_forces_are_in_the_result(planar_example):
     """Every elastic bearing's force and deflection, x and y, and their extremes in the metadata. The pins
     carry the carrier torque: the mean tangential pin force is T_c/(N a) (the carrier's torque balance)."""

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import SHARED_PLANAR_RUN
+
 EXAMPLES = sorted((Path(__file__).resolve().parent.parent / "examples").glob("*.py"))
 
 
@@ -42,7 +44,8 @@ def test_there_are_configuration_files():
     assert len(CONFIGS) >= 5
 
 
-@pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.name)
+@pytest.mark.parametrize("config", [pytest.param(p, marks=SHARED_PLANAR_RUN) if p.name == "planar_bearings.toml"
+                                    else p for p in CONFIGS], ids=lambda p: p.name)
 def test_configuration_file_describes_modes_and_runs(config, short_config_run):
     import json
     import math
