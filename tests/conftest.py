@@ -14,8 +14,9 @@ os.environ.setdefault("GEARSIG_AUTO_KERNELS", "c")
 import pytest  # noqa: E402
 
 # The short run of a configuration file that several test modules check (each a few seconds of CPU,
-# the planar example about ten): `gearsig run --config FILE` with these options, run once per session.
-SHORT_RUN_OPTIONS = ("--settle", "0.02", "--record", "0.1", "--resolution", "10")
+# the planar example about ten): `gearsig run --config FILE` with these options, run once per session
+# (no figures: their drawing, about 2 s a run, is checked by the runs that write them)
+SHORT_RUN_OPTIONS = ("--settle", "0.02", "--record", "0.1", "--resolution", "10", "--no-figures")
 # a run shared by tests in several modules is cached per pytest-xdist worker: the tests that share one carry
 # this group mark, so that `--dist loadgroup` (pyproject.toml) sends them to the same worker and it runs once
 SHARED_PLANAR_RUN = pytest.mark.xdist_group("planar_bearings_short_run")

@@ -100,7 +100,7 @@ def test_empty_out_is_refused(command, tmp_path, capsys, monkeypatch):
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("short_run")
-    assert main(["run", *SHORT, "--out", str(out), "--quiet", "--json"]) == 0
+    assert main(["run", *SHORT, "--out", str(out), "--quiet", "--json", "--no-figures"]) == 0  # run.npz is the subject
     return out
 
 

@@ -75,7 +75,8 @@ def test_import_coupling_is_light_and_gives_the_api():
 
 def test_run_prints_its_line_table_and_warns_of_unresolved_lines(tmp_path, capsys):
     # 0.05 s record: 20 Hz bins, f_sg and f_p (1.5 Hz apart) cannot both be reported
-    assert main(["run", "--record", "0.05", "--settle", "0.02", "--out", str(tmp_path), "--quiet"]) == 0
+    assert main(["run", "--record", "0.05", "--settle", "0.02", "--out", str(tmp_path), "--quiet",
+                 "--no-figures"]) == 0  # the printed table, the warning and lines.csv are the subject
     captured = capsys.readouterr()
     rows = {line.split()[1]: line for line in captured.out.splitlines() if line.startswith(("T_em ", "i_sa "))}
     assert set(rows) >= {"f_sg", "f_p", "f_m", "2f_m", "3f_m", "fs-f_sg", "fs+f_m"}

@@ -230,6 +230,26 @@ def test_run_without_out_writes_nothing(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
     code, _, err = cli(["run", "--mat", "--quiet"])
     assert code == 2 and "--mat" in err and "--out" in err
+    code, _, err = cli(["run", "--no-figures", "--quiet"])
+    assert code == 2 and "--no-figures" in err and "--out" in err
+
+
+def test_run_without_figures_writes_the_data_and_the_same_table(tmp_path):
+    """--no-figures leaves the PNG figures out and nothing else: the same run.npz series and line table as
+    the run with them."""
+    short = ["run", "--settle", "0.02", "--record", "0.1", "--resolution", "10", "--quiet"]
+    tables = []
+    for name, extra in (("with", []), ("without", ["--no-figures"])):
+        code, out, err = cli([*short, "--out", str(tmp_path / name), *extra])
+        assert code == 0, err
+        tables.append(out)
+    assert sorted(p.name for p in (tmp_path / "without").iterdir()) == ["lines.csv", "run.npz"]
+    assert {"torque_spectrum.png", "current_spectrum.png", "current_time.png"} <= {
+        p.name for p in (tmp_path / "with").iterdir()}
+    assert tables[0] == tables[1]
+    assert (tmp_path / "with" / "lines.csv").read_text() == (tmp_path / "without" / "lines.csv").read_text()
+    with_figures, without = RunResult.load(tmp_path / "with" / "run.npz"), RunResult.load(tmp_path / "without" / "run.npz")
+    assert np.array_equal(with_figures.series["T_em"], without.series["T_em"])
 
 
 def test_paper_command_short_form(tmp_path):

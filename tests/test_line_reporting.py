@@ -27,7 +27,7 @@ def short_outputs(tmp_path_factory):
     out = tmp_path_factory.mktemp("lines")
     text, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(text), contextlib.redirect_stderr(err):
-        assert main(["run", *SHORT, "--out", str(out / "text")]) == 0
+        assert main(["run", *SHORT, "--out", str(out / "text"), "--no-figures"]) == 0  # the table is the subject
     summary = json.loads(json.dumps(run_summary(RunResult.load(out / "text" / "run.npz"))))
     return text.getvalue(), err.getvalue(), summary, out
 

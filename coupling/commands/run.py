@@ -23,6 +23,9 @@ def register(subparsers) -> None:
                         help="write run.npz, lines.csv and the figures into DIR (created if needed); without "
                              "--out nothing is written: the line table (or --json) is printed only")
     parser.add_argument("--mat", action="store_true", help="also export the time series to MATLAB (run.mat)")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="write run.npz and lines.csv (and a sensor setup's data) but no PNG figures: for "
+                             "batch scripts, as drawing them takes about 2 s, more than a short run's solve")
     parser.add_argument("--json", action="store_true", help="print one JSON object with the run's summary")
     parser.add_argument("--quiet", action="store_true", help="no progress display on stderr")
     from .measure import add_measurement_arguments
@@ -72,6 +75,9 @@ def run(args) -> int:
     protocol = protocol_from_args(args)
     if args.mat and args.out is None:
         raise ParameterError("--mat", True, "writes run.mat into the output directory: give --out DIR")
+    if args.no_figures and args.out is None:
+        raise ParameterError("--no-figures", True, "leaves the figures out of --out DIR: without --out nothing "
+                                                   "is written anyway")
     from ..protocol import check_run_memory
     check_run_memory(params, protocol)  # before --out is made: a run that cannot fit writes nothing
     from .measure import measure_and_write, measured_table_text, setup_from_args
@@ -93,10 +99,10 @@ def run(args) -> int:
     if progress:
         progress.close()
     if out is not None:
-        write_run_outputs(result, out, params, mat=args.mat)
+        write_run_outputs(result, out, params, mat=args.mat, figures=not args.no_figures)
     for warning in unresolved_warnings(result.lines, protocol):
         print(f"gearsig run: warning: {warning}", file=sys.stderr)
-    measured = measure_and_write(result, sensors, out) if sensors is not None else None
+    measured = measure_and_write(result, sensors, out, figures=not args.no_figures) if sensors is not None else None
     if args.json:
         print_json(run_summary(result) | ({"measurement": measured.summary()} if measured is not None else {}))
         return 0
@@ -105,8 +111,8 @@ def run(args) -> int:
         print(measured_table_text(measured))
     if not args.quiet:
         if out is not None:
-            print(f"wrote {os.fspath(out)}: run.npz, lines.csv, torque_spectrum.png, current_spectrum.png, "
-                  f"current_time.png")
+            figures = "" if args.no_figures else ", torque_spectrum.png, current_spectrum.png, current_time.png"
+            print(f"wrote {os.fspath(out)}: run.npz, lines.csv{figures}")
         else:
             print("nothing written (add --out DIR for run.npz, lines.csv and the figures)", file=sys.stderr)
     return 0
