@@ -7,7 +7,6 @@ from typing import Sequence
 
 import numpy as np
 
-from . import plots
 from .parameters import DrivetrainParameters
 from .results import RunResult
 from .run import spectra_of
@@ -51,6 +50,7 @@ def spectrum_band_hz(lines, nyquist_hz: float, default_hz: float = SPECTRUM_HZ) 
 
 def write_run_figures(result: RunResult, out: Path, params: DrivetrainParameters, prefix: str = "") -> dict[str, Path]:
     """The T_em and i_sa spectra (the current with a 0-100 Hz zoom panel) and the stator-current time plot."""
+    from . import plots  # matplotlib: imported only where a figure is drawn
     torque, current = spectra_of(result.series, result.sample_rate, params.generator.rated_torque)
     torque_lines = [l for l in result.lines if l.signal == "torque"]
     current_lines = [l for l in result.lines if l.signal == "current"]
@@ -105,6 +105,7 @@ def mesh_orders(result: RunResult) -> dict[str, float]:
 def write_wind_figures(result: RunResult, out: Path, params: DrivetrainParameters, prefix: str = "") -> dict[str, Path]:
     """``order_spectrum.png`` (T_em over the input member's angle, each stage's mesh at its order f_m/f_in: Z_r
     for the paper's stage) and ``spectrogram.png`` (:func:`wind_spectrogram_figure`)."""
+    from . import plots  # matplotlib: imported only where a figure is drawn
     from .spectra import order_spectrum
     series, rated = result.series, params.generator.rated_torque
     wind = f"mean wind {result.metadata['mean_wind_mps']:.2f} m/s, speed spread {result.metadata['speed_spread_percent']:.2f} %"
@@ -127,6 +128,7 @@ def wind_spectrogram_figure(result: RunResult, params: DrivetrainParameters):
     """T_em and i_sa short-time spectra of a wind run with the line tracks predicted from the instantaneous
     speeds, each with a zoom panel below 100 Hz whose segments are long enough to tell f_sg, f_p and 3P
     (and their i_sa sidebands) apart: bins a third of their smallest spacing, at most half the record."""
+    from . import plots  # matplotlib: imported only where a figure is drawn
     from .spectra import line_tracks, spectrogram
     series, rated = result.series, params.generator.rated_torque
     wind = f"mean wind {result.metadata['mean_wind_mps']:.2f} m/s, speed spread {result.metadata['speed_spread_percent']:.2f} %"

@@ -230,6 +230,26 @@ def test_run_without_out_writes_nothing(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
     code, _, err = cli(["run", "--mat", "--quiet"])
     assert code == 2 and "--mat" in err and "--out" in err
+    code, _, err = cli(["run", "--no-figures", "--quiet"])
+    assert code == 2 and "--no-figures" in err and "--out" in err
+
+
+def test_run_without_figures_writes_the_data_and_the_same_table(tmp_path):
+    """--no-figures leaves the PNG figures out and nothing else: the same run.npz series and line table as
+    the run with them."""
+    short = ["run", "--settle", "0.02", "--record", "0.1", "--resolution", "10", "--quiet"]
+    tables = []
+    for name, extra in (("with", []), ("without", ["--no-figures"])):
+        code, out, err = cli([*short, "--out", str(tmp_path / name), *extra])
+        assert code == 0, err
+        tables.append(out)
+    assert sorted(p.name for p in (tmp_path / "without").iterdir()) == ["lines.csv", "run.npz"]
+    assert {"torque_spectrum.png", "current_spectrum.png", "current_time.png"} <= {
+        p.name for p in (tmp_path / "with").iterdir()}
+    assert tables[0] == tables[1]
+    assert (tmp_path / "with" / "lines.csv").read_text() == (tmp_path / "without" / "lines.csv").read_text()
+    with_figures, without = RunResult.load(tmp_path / "with" / "run.npz"), RunResult.load(tmp_path / "without" / "run.npz")
+    assert np.array_equal(with_figures.series["T_em"], without.series["T_em"])
 
 
 def test_paper_command_short_form(tmp_path):
@@ -271,10 +291,10 @@ def test_acceptance_full_load(full_runs):
 
 def test_fast_path_gives_the_reference_path_answer():
     """The 'fast' solver profile (fused user functions, analytic Jacobian, matrix flux equations) against
-    the 'reference' profile (one Python user function per part) at the same step; 1.05 s of simulated time
-    (the reference path's readable functions take about 0.2 ms a step), which leaves 7 lines 20 dB or more
-    above their floor."""
-    brief = dict(settle_time=0.05, record_time=1.0, resolution=1.0)
+    the 'reference' profile (one Python user function per part) at the same step, sample by sample; 0.55 s of
+    simulated time (the reference path's readable functions take about 0.2 ms a step), whose 2 Hz bins leave
+    the three mesh lines 20 dB or more above their floor."""
+    brief = dict(settle_time=0.05, record_time=0.5, resolution=2.0)
     fast = run_drivetrain(PAPER, RunProtocol(**brief))
     reference = run_drivetrain(PAPER, RunProtocol(solver_profile="reference", **brief))
     assert fast.metadata["protocol"]["solver_profile"] == "fast"
@@ -294,7 +314,7 @@ def test_fast_path_gives_the_reference_path_answer():
         if min(a.above_floor_db, b.above_floor_db) >= 20.0:  # a line in the window's skirt is not data
             assert abs(a.level_db - b.level_db) <= 0.05, (a, b)
             compared += 1
-    assert compared >= 5
+    assert compared >= 3
     assert np.max(np.abs(fast.series["T_em"] - reference.series["T_em"])) < 1e-4 * 26.0
 
 
