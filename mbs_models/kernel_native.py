@@ -1,5 +1,5 @@
-"""Generated kernels as C: the flux form's and the parallel pairs' Exudyn user functions as C builtins that
-Exudyn calls directly, and the post-processing's per-sample series (the run's own lines over every solver
+"""Generated kernels as C: the flux form's, the parallel pairs' and the stages' Exudyn user functions as C
+builtins, and the post-processing's per-sample series (the run's own lines over every solver
 sample: :mod:`mbs_models.kernel_history`, :func:`electrical.machine_kernel.compiled_machine_series`)
 (docs/model.md sections 12.2 and 12.4).
 
@@ -9,7 +9,11 @@ lists into about 30 float arguments, and numba's wrapper then parses them one by
 tuple: about 1 µs a call for about 0.15 µs of arithmetic (``benchmarks/run.py`` reports the split). Here the
 same kernel text becomes one C function per kernel, and a small C wrapper reads Exudyn's lists, the runtime
 floats and the arrays (the rotor voltages, the trapezoidal flux state, the Jacobian) bound once, and returns
-the tuple, so a call enters no Python bytecode at all.
+the tuple, so a call enters no Python bytecode at all. Exudyn's binding still makes the lists and reads the
+tuple back (about 1.5 µs a call); the module's plain-array entry points (the capsule ``cpp_entry``) let
+:mod:`mbs_models.kernel_cpp` hand the same bodies to Exudyn as C++ functions it calls without any of that
+(``direct=True``, as :mod:`mbs_models.kernel_functions` asks). A stage's kernels without T_em take the same wrapper, the
+torsional Jacobian's own arguments through a small adapter (:func:`stage_user_functions`).
 
 The translation (:mod:`mbs_models.kernel_c_translation`) is of the generated text itself (:mod:`mbs_models.codegen`: straight-line float arithmetic,
 ``if``/``elif``/``else``, ``cos``/``sin``/``floor``/``int``, float arrays indexed by constants or truncated
@@ -51,12 +55,14 @@ def enabled() -> bool:
 # The wrapper: Exudyn's user functions of the flux form
 # ---------------------------------------------------------------------------------------------------------
 
-def _module_tail(function: str, doc: str) -> str:
-    """The C module's method table (its one function) and init function."""
+def _module_tail(function: str, doc: str, init: str = "") -> str:
+    """The C module's method table (its one function) and init function (``init``: C statements run on the new
+    module ``m`` before it is returned)."""
     return (f'static PyMethodDef METHODS[] = {{\n    {{"{function}", {function}, METH_VARARGS, "{doc}"}},\n'
             "    {NULL, NULL, 0, NULL}\n};\n\n"
             f'static struct PyModuleDef MODULE = {{PyModuleDef_HEAD_INIT, "{EXTENSION_NAME}", NULL, -1, METHODS}};'
-            f"\n\nPyMODINIT_FUNC PyInit_{EXTENSION_NAME}(void) {{ return PyModule_Create(&MODULE); }}\n")
+            f"\n\nPyMODINIT_FUNC PyInit_{EXTENSION_NAME}(void)\n{{\n    PyObject *m = PyModule_Create(&MODULE);\n"
+            f"    if (!m) return NULL;\n{init}    return m;\n}}\n")
 
 
 _WRAPPER = r"""
@@ -107,6 +113,13 @@ static int read_vector(PyObject *v, double *x, Py_ssize_t n)
     return PyErr_Occurred() ? -1 : 0;
 }
 
+/* the kernels' scalar arguments: t, q, q_t (then f_ode2, f_ode2_t for the Jacobian), the runtime floats */
+static void force_values(Bound *b, double *x, double *out)
+{
+    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
+    k_force(x, b->data, b->n1, b->len, out);
+}
+
 /* forceUserFunction(mbs, t, item, q, q_t) -> tuple of the size generalized forces */
 static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -120,8 +133,7 @@ static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_
     x[0] = PyFloat_AsDouble(args[1]);
     if (x[0] == -1.0 && PyErr_Occurred()) return NULL;
     if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
-    for (Py_ssize_t k = 0; k < b->nruntime; k++) x[1 + 2 * SIZE + k] = b->runtime[k];
-    k_force(x, b->data, b->n1, b->len, out);
+    force_values(b, x, out);
     /* The tuple of the previous call, when nobody but this function holds it or its floats any more (Exudyn
        has read it into its vector and let it go), takes the new values in place: no object is allocated.
        Nothing can see the change; anything still holding it gets a new tuple instead. */
@@ -151,30 +163,29 @@ static PyObject *force_function(PyObject *self, PyObject *const *args, Py_ssize_
     return r;
 }
 
-/* jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) -> the container (or the array), filled */
-static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* The Jacobian at x (t, q, q_t, f_ode2, f_ode2_t filled): the watchdog when due (``mbs``, or ``system(context)``
+   when ``mbs`` is NULL: the C++ tier makes the system's Python object only then), the kernel, and the container
+   (or the array) as a new reference; NULL with an exception set when the watchdog raises. */
+static PyObject *jacobian_values(Bound *b, double *x, PyObject *mbs, PyObject *(*system)(const void *),
+                                 const void *context)
 {
-    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
-    if (!b) return NULL;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError,
-                        "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) takes 7 arguments");
-        return NULL;
-    }
     if (--b->counter <= 0) {
         b->counter = b->period;
         if (b->watch != Py_None) {
-            PyObject *r = PyObject_CallFunctionObjArgs(b->watch, args[0], args[1], NULL);
+            PyObject *owned = NULL;
+            if (!mbs) {
+                owned = mbs = system(context);
+                if (!mbs) return NULL;
+            }
+            PyObject *t = PyFloat_FromDouble(x[0]);
+            PyObject *r = t ? PyObject_CallFunctionObjArgs(b->watch, mbs, t, NULL) : NULL;
+            Py_XDECREF(t);
+            Py_XDECREF(owned);
             if (!r) return NULL;
             Py_DECREF(r);
         }
     }
-    double x[3 + 2 * SIZE + 64], dummy[1];
-    x[0] = PyFloat_AsDouble(args[1]);
-    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
-    x[1 + 2 * SIZE] = PyFloat_AsDouble(args[5]);
-    x[2 + 2 * SIZE] = PyFloat_AsDouble(args[6]);
-    if (PyErr_Occurred()) return NULL;
+    double dummy[1];
     for (Py_ssize_t k = 0; k < b->nruntime; k++) x[3 + 2 * SIZE + k] = b->runtime[k];
     k_jacobian(x, b->data, b->n1, b->len, dummy);
     if (b->container == Py_None) {
@@ -187,6 +198,57 @@ static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssi
     Py_INCREF(b->container);
     return b->container;
 }
+
+/* jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) -> the container (or the array), filled */
+static PyObject *jacobian_function(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    Bound *b = (Bound *)PyCapsule_GetPointer(self, BOUND);
+    if (!b) return NULL;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "jacobianUserFunction(mbs, t, item, q, q_t, f_ode2, f_ode2_t) takes 7 arguments");
+        return NULL;
+    }
+    double x[3 + 2 * SIZE + 64];
+    x[0] = PyFloat_AsDouble(args[1]);
+    if (read_vector(args[3], x + 1, SIZE) < 0 || read_vector(args[4], x + 1 + SIZE, SIZE) < 0) return NULL;
+    x[1 + 2 * SIZE] = PyFloat_AsDouble(args[5]);
+    x[2 + 2 * SIZE] = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    return jacobian_values(b, x, args[0], NULL, NULL);
+}
+
+/* The C++ tier's entry points (mbs_models.kernel_cpp): the same bodies on plain arrays, for functions that
+   Exudyn calls without entering Python. The force touches no Python object. */
+static void entry_force(void *bound, double t, const double *q, const double *q_t, double *out)
+{
+    double x[1 + 2 * SIZE + 64];
+    x[0] = t;
+    memcpy(x + 1, q, SIZE * sizeof(double));
+    memcpy(x + 1 + SIZE, q_t, SIZE * sizeof(double));
+    force_values((Bound *)bound, x, out);
+}
+
+static PyObject *entry_jacobian(void *bound, PyObject *(*system)(const void *), const void *context, double t,
+                                const double *q, const double *q_t, double f_ode2, double f_ode2_t)
+{
+    double x[3 + 2 * SIZE + 64];
+    x[0] = t;
+    memcpy(x + 1, q, SIZE * sizeof(double));
+    memcpy(x + 1 + SIZE, q_t, SIZE * sizeof(double));
+    x[1 + 2 * SIZE] = f_ode2;
+    x[2 + 2 * SIZE] = f_ode2_t;
+    return jacobian_values((Bound *)bound, x, NULL, system, context);
+}
+
+/* the table the C++ tier reads from the module's capsule ``cpp_entry`` (layout: mbs_models.kernel_cpp) */
+typedef struct {
+    int version, size;
+    void (*force)(void *, double, const double *, const double *, double *);
+    PyObject *(*jacobian)(void *, PyObject *(*)(const void *), const void *, double, const double *,
+                          const double *, double, double);
+} Entry;
+static Entry ENTRY = {1, SIZE, entry_force, entry_jacobian};
 
 static PyMethodDef FORCE_DEF = {"force_function", (PyCFunction)(void (*)(void))force_function, METH_FASTCALL,
                                 "forceUserFunction(mbs, t, item, q, q_t) of the flux form (compiled)"};
@@ -250,23 +312,51 @@ static PyObject *user_functions(PyObject *module, PyObject *args)
 }
 
 """ + _module_tail("user_functions", "user_functions(runtime, arrays, matrix, watch, period, fill, container)"
-                                   " -> (force, jacobian)")
+                                   " -> (force, jacobian)",
+                   '    if (PyModule_AddObject(m, "cpp_entry", PyCapsule_New(&ENTRY, "gearsig_native.entry", NULL)) < 0) {\n'
+                   "        Py_DECREF(m);\n        return NULL;\n    }\n")
 
 
-def flux_form_c_source(source: str, size: int, runtime: int, arrays: int) -> str:
+# A torsional stage's Jacobian (mbs_models.kernels.stage_source, no T_em) takes (t, q, f_ode2, f_ode2_t, Ω_c,
+# Ω_r, J): called from the flux form's layout (t, q, q_t, f_ode2, f_ode2_t, the runtime floats: the force's
+# NFORCE first, then the Jacobian's)
+_STAGE_JACOBIAN = r"""
+static void k_jacobian(const double *x, double *const *a, const Py_ssize_t *n1, const Py_ssize_t *len, double *out)
+{
+    double y[3 + SIZE + NRUNTIME];
+    y[0] = x[0];
+    for (int i = 0; i < SIZE; i++) y[1 + i] = x[1 + i];
+    y[1 + SIZE] = x[1 + 2 * SIZE];
+    y[2 + SIZE] = x[2 + 2 * SIZE];
+    for (int k = 0; k < NRUNTIME - NFORCE; k++) y[3 + SIZE + k] = x[3 + 2 * SIZE + NFORCE + k];
+    k_stage_jacobian(y, a, n1, len, out);
+}
+"""
+
+
+def flux_form_c_source(source: str, size: int, runtime: int, arrays: int, stage_jacobian: int | None = None) -> str:
     """The whole C module of a flux-form kernel text (:func:`mbs_models.kernels.flux_form_source`) with
-    ``size`` coordinates, ``runtime`` trailing floats and ``arrays`` 1-D arrays before the Jacobian."""
-    arity = {"force": (1 + 2 * size + runtime, (1,) * arrays),
-             "jacobian": (3 + 2 * size + runtime, (1,) * arrays + (2,))}
+    ``size`` coordinates, ``runtime`` trailing floats and ``arrays`` 1-D arrays before the Jacobian; or of a
+    stage's text without T_em whose Jacobian takes the torsional stage's arguments (``stage_jacobian``: how many
+    of the ``runtime`` floats are the Jacobian's own, after the force's)."""
     if runtime > 64:
         raise Unsupported(f"{runtime} runtime floats (at most 64)")
-    kernels, returns = translate(source, arity)
+    if stage_jacobian is None:
+        arity = {"force": (1 + 2 * size + runtime, (1,) * arrays),
+                 "jacobian": (3 + 2 * size + runtime, (1,) * arrays + (2,))}
+        kernels, returns = translate(source, arity)
+    else:
+        arity = {"force": (1 + 2 * size + runtime - stage_jacobian, (1,) * arrays),
+                 "jacobian": (3 + size + stage_jacobian, (1,) * arrays + (2,))}
+        kernels, returns = translate(source, arity, {"jacobian": "stage_jacobian"})
     if returns["force"] != size:
         raise Unsupported(f"force returns {returns['force']} values, expected {size}")
     head = ("/* Generated by gearsig from a kernel text (mbs_models.kernel_native); do not edit. */\n"
             "#define PY_SSIZE_T_CLEAN\n#include <Python.h>\n#include <math.h>\n#include <string.h>\n"
-            f"#define SIZE {size}\n#define NRUNTIME {runtime}\n#define NARRAYS {arrays + 1}\n\n")
-    return head + kernels + _WRAPPER
+            f"#define SIZE {size}\n#define NRUNTIME {runtime}\n#define NARRAYS {arrays + 1}\n")
+    if stage_jacobian is None:
+        return head + "\n" + kernels + _WRAPPER
+    return head + f"#define NFORCE {runtime - stage_jacobian}\n\n" + kernels + _STAGE_JACOBIAN + _WRAPPER
 
 
 _ROWS_WRAPPER = r"""
@@ -418,15 +508,32 @@ def module_path(cache: str, name: str) -> str:
 _C_FLAGS = ("-ffp-contract=off", "-fno-fast-math", "-w")
 
 
+def build_module(path: str, prefix: str, make: Callable[[str], str], check: Callable[[str], None] | None = None
+                 ) -> None:
+    """Build an extension module into ``path`` whole or not at all: ``make(directory)`` builds it in a new
+    private directory beside ``path`` and returns the file; ``check(file)`` may refuse it (by raising) before
+    it is moved into place with its SHA-256 beside it (what :func:`import_verified` checks)."""
+    directory = os.path.dirname(path)
+    os.makedirs(directory, mode=0o700, exist_ok=True)
+    build = tempfile.mkdtemp(dir=directory, prefix=prefix)
+    try:
+        staged = make(build)
+        if check is not None:
+            check(staged)
+        digest = kernel_aot._file_hash(staged)
+        os.replace(staged, path)
+        kernel_aot._write_atomically(path + ".sha256", digest.encode())
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+
+
 def _compile(path: str, c_source: str) -> None:
     """Build ``c_source`` into the module at ``path`` (and its SHA-256 sidecar), by the interpreter's own C
     compiler in one call (:mod:`mbs_models.c_compiler`: 0.3 s for a kernel), or where that names none
     (Windows) by numba's toolchain."""
     from . import c_compiler
-    directory = os.path.dirname(path)
-    os.makedirs(directory, mode=0o700, exist_ok=True)
-    build = tempfile.mkdtemp(dir=directory, prefix="native-build-")
-    try:
+
+    def make(build: str) -> str:
         c_file = os.path.join(build, EXTENSION_NAME + ".c")
         with open(c_file, "w") as f:
             f.write(c_source)
@@ -435,11 +542,8 @@ def _compile(path: str, c_source: str) -> None:
             c_compiler.build_extension(c_file, staged, _C_FLAGS)
         except c_compiler.CompilerUnavailable:
             _compile_with_numba(c_file, build, staged)
-        digest = kernel_aot._file_hash(staged)
-        os.replace(staged, path)
-        kernel_aot._write_atomically(path + ".sha256", digest.encode())
-    finally:
-        shutil.rmtree(build, ignore_errors=True)
+        return staged
+    build_module(path, "native-build-", make)
 
 
 def _compile_with_numba(c_file: str, build: str, staged: str) -> None:
@@ -469,15 +573,16 @@ _LOADED: dict[str, object] = {}
 _MARKER = "unavailable-native"
 
 
-def _import_module(path: str, name: str):
-    """The module at ``path`` if its hash file matches its content and it imports, else None."""
+def import_verified(path: str, module_name: str):
+    """The extension module at ``path`` (imported as ``module_name``) if the SHA-256 beside it matches its
+    content and it imports, else None: the bytes hashed are the bytes executed."""
     import importlib.util
     try:
         with open(path + ".sha256") as f:
             expected = f.read().strip()
         if kernel_aot._file_hash(path) != expected:
             return None
-        spec = importlib.util.spec_from_file_location(f"{name}.{EXTENSION_NAME}", path)
+        spec = importlib.util.spec_from_file_location(module_name, path)
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
         return module
@@ -485,14 +590,39 @@ def _import_module(path: str, name: str):
         return None
 
 
-def unavailable_reason(cache: str, name: str) -> str | None:
-    """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
-    path = module_path(cache, name)
-    marker = os.path.join(os.path.dirname(path), _MARKER)
+def _import_module(path: str, name: str):
+    """The native module at ``path`` of kernel module ``name`` (:func:`import_verified`)."""
+    return import_verified(path, f"{name}.{EXTENSION_NAME}")
+
+
+def recorded_reason(path: str, marker: str) -> str | None:
+    """Why an earlier attempt found no module for ``path``, as it wrote in the file ``marker`` beside it, or None."""
+    marker = os.path.join(os.path.dirname(path), marker)
     if os.path.exists(marker):
         with open(marker, errors="replace") as f:
             return f.read().strip() or "unknown"
     return None
+
+
+def compile_or_record(path: str, marker: str, compile_: Callable[[], None]) -> bool:
+    """``compile_()`` (which builds ``path``); True when it did, else the reason is written into the file
+    ``marker`` beside ``path`` (so the failure costs one attempt, not one per run) and False."""
+    try:
+        compile_()
+    except Exception as error:  # noqa: BLE001 (untranslatable, no compiler, a compile error, a failed check)
+        try:
+            os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
+            kernel_aot._write_atomically(os.path.join(os.path.dirname(path), marker),
+                                         f"{type(error).__name__}: {error}".encode())
+        except OSError:
+            pass  # nothing to remember it in: the next run tries again
+        return False
+    return True
+
+
+def unavailable_reason(cache: str, name: str) -> str | None:
+    """Why kernel module ``name`` has no native module (recorded by an earlier attempt), or None."""
+    return recorded_reason(module_path(cache, name), _MARKER)
 
 
 def load_module(cache: str, name: str, c_source: Callable[[], str]):
@@ -504,25 +634,16 @@ def load_module(cache: str, name: str, c_source: Callable[[], str]):
     if path in _LOADED:
         return _LOADED[path]
     module = _import_module(path, name)
-    if module is None and unavailable_reason(cache, name) is None:
-        try:
-            _compile(path, c_source())
-        except Exception as error:  # noqa: BLE001 (untranslatable, no compiler, a compile error: numba serves)
-            try:
-                os.makedirs(os.path.dirname(path), mode=0o700, exist_ok=True)
-                kernel_aot._write_atomically(os.path.join(os.path.dirname(path), _MARKER),
-                                             f"{type(error).__name__}: {error}".encode())
-            except OSError:
-                pass  # nothing to remember it in: the next run tries again
-        else:
-            module = _import_module(path, name)
+    if module is None and unavailable_reason(cache, name) is None \
+            and compile_or_record(path, _MARKER, lambda: _compile(path, c_source())):  # else the Python ones
+        module = _import_module(path, name)
     if module is not None:
         _LOADED[path] = module
     return module
 
 
-def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | None, period: int, container
-                             ) -> tuple[Callable, Callable] | None:
+def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | None, period: int, container,
+                             direct: bool = False) -> tuple[Callable, Callable] | None:
     """(forceUserFunction, jacobianUserFunction) of the flux form's connector as C builtins, from the text of
     ``kernels`` (a :class:`mbs_models.kernel_functions.FluxFormKernels`), bound to the 1-D float64 ``arrays``
     after the runtime floats (the rotor voltages [V], the trapezoidal flux state), the Jacobian array
@@ -530,24 +651,94 @@ def flux_form_user_functions(kernels, arrays: tuple, matrix, watch: Callable | N
     ``exudyn.MatrixContainer``, or returned itself when ``container`` is None) and the watchdog
     ``watch(mbs, t)``, called every ``period`` Jacobian calls (it raises to stop the solver; None: none). The
     same arithmetic as :func:`mbs_models.kernel_functions.exudyn_flux_form_functions`' Python functions, to the
-    bit. None when this path is off or unavailable (:func:`load_module`)."""
+    bit. ``direct``: the same functions as C++ functions that Exudyn calls without entering Python
+    (:mod:`mbs_models.kernel_cpp`) where that tier is available (called from Python they need the system).
+    None when this path is off or unavailable (:func:`load_module`)."""
     return _user_functions(kernels.source, kernels.layout["size"], kernels.arguments, arrays, matrix, watch,
-                           period, container)
+                           period, container, direct)
 
 
-def pair_user_functions(kernels, matrix, container) -> tuple[Callable, Callable] | None:
+def stage_user_functions(kernels, matrix, container, direct: bool = False) -> tuple[Callable, Callable] | None:
+    """The same for a stage's kernels without T_em (:class:`mbs_models.kernel_functions.StageKernels`,
+    ``sun_torque`` False, with a Jacobian): :func:`mbs_models.kernel_functions.exudyn_force_function`'s and
+    :func:`~mbs_models.kernel_functions.exudyn_jacobian_function`'s (torsional: the Jacobian's own arguments Ω_c,
+    Ω_r) or :func:`~mbs_models.kernel_functions.exudyn_pair_functions`' Jacobian (planar) as C builtins."""
+    from .kernel_c_translation import parameter_counts
+    if kernels.sun_torque or kernels.jacobian is None:
+        return None
+    size, nf = kernels.size, len(kernels.force_arguments)
+    if parameter_counts(kernels.source).get("jacobian") == 3 + 2 * size + nf + 1:  # the pairs' layout (planar)
+        return _user_functions(kernels.source, size, kernels.force_arguments, (), matrix, None, 1, container, direct)
+    extra = tuple(kernels.jacobian_arguments)
+    return _user_functions(kernels.source, size, (*kernels.force_arguments, *extra), (), matrix, None, 1, container,
+                           direct, stage_jacobian=len(extra))
+
+
+def pair_user_functions(kernels, matrix, container, direct: bool = False) -> tuple[Callable, Callable] | None:
     """The same for a parallel pair's kernels (:class:`mbs_models.kernel_functions.PairKernels`, no arrays,
     no watchdog): :func:`mbs_models.kernel_functions.exudyn_pair_functions`' two functions as C builtins."""
-    return _user_functions(kernels.source, kernels.size, kernels.arguments, (), matrix, None, 1, container)
+    return _user_functions(kernels.source, kernels.size, kernels.arguments, (), matrix, None, 1, container, direct)
 
 
-def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, watch, period: int, container):
+def _user_functions(source: str, size: int, arguments, arrays: tuple, matrix, watch, period: int, container,
+                    direct: bool, stage_jacobian: int | None = None):
     from . import kernel_cache
-    name = _module_name(source, _WRAPPER, (size, len(arguments), len(arrays)))
+    shape = (size, len(arguments), len(arrays)) + (() if stage_jacobian is None else (stage_jacobian,))
+    wrapper = _WRAPPER if stage_jacobian is None else _STAGE_JACOBIAN + _WRAPPER
+    name = _module_name(source, wrapper, shape)
     module = load_module(kernel_cache.cache_directory(), name,
-                         lambda: flux_form_c_source(source, size, len(arguments), len(arrays)))
+                         lambda: flux_form_c_source(source, size, len(arguments), len(arrays), stage_jacobian))
     if module is None:
         return None
     fill = container.SetWithDenseMatrix if container is not None else None
-    return module.user_functions(tuple(float(a) for a in arguments), tuple(arrays), matrix,
-                                 watch if watch is not None else None, int(period), fill, container)
+    functions = module.user_functions(tuple(float(a) for a in arguments), tuple(arrays), matrix,
+                                      watch if watch is not None else None, int(period), fill, container)
+    if not direct:
+        return functions
+    from . import kernel_cpp  # the tier above: the same functions called by Exudyn without entering Python
+    bound = kernel_cpp.bind(functions, module.cpp_entry)
+    return functions if bound is None else bound
+
+
+def user_function_tier(function) -> str:
+    """How a connector's user function runs: 'c++' (called by Exudyn without entering Python,
+    :mod:`mbs_models.kernel_cpp`), 'c' (a C builtin of this module), 'python' (a Python function: the
+    readable law, or the glue around numba's kernels) or 'none'."""
+    from . import kernel_cpp
+    if function is None or function == 0:
+        return "none"
+    if kernel_cpp.is_direct(function):
+        return "c++"
+    if getattr(function, "__name__", None) in ("force_function", "jacobian_function") \
+            and type(function).__name__ == "builtin_function_or_method":
+        return "c"
+    return "python"
+
+
+def user_function_tiers(mbs) -> dict:
+    """The tiers of the user functions of every ObjectGenericODE2 of ``mbs`` (the stages' and pairs'
+    connectors): {'user_functions': the slowest tier among them ('c++', 'c', 'python'),
+    'user_functions_by_connector': {object name: its force function's tier}, and, when compiled kernels run
+    below the C++ tier, 'user_functions_note': why (:func:`mbs_models.kernel_cpp.unavailable_reason`)}."""
+    order = ("c++", "c", "python")
+    by_connector = {}
+    for k in range(mbs.systemData.NumberOfObjects()):
+        item = mbs.GetObject(k)
+        if item.get("objectType") != "GenericODE2":
+            continue
+        tiers = []
+        for parameter in ("forceUserFunction", "jacobianUserFunction"):
+            value = mbs.GetObjectParameter(k, parameter)
+            tier = user_function_tier(value.get("function") if isinstance(value, dict) else value)
+            if tier != "none":
+                tiers.append(tier)
+        if tiers:
+            by_connector[item.get("name") or str(k)] = max(tiers, key=order.index)
+    if not by_connector:
+        return {}
+    slowest = max(by_connector.values(), key=order.index)
+    out = {"user_functions": slowest, "user_functions_by_connector": by_connector}
+    if "c" in by_connector.values():
+        from . import kernel_cpp
+        out["user_functions_note"] = kernel_cpp.unavailable_reason() or "every C++ slot was taken"
+    return out
