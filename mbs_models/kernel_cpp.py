@@ -35,6 +35,7 @@ turns the tier off. pybind11 is needed at build time only (the ``fast`` extra).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from typing import Callable
@@ -466,9 +467,10 @@ def unavailable_reason() -> str | None:
     return recorded_reason(path, _UNAVAILABLE)
 
 
-def shim():
+def shim(wait: bool = False):
     """The shim module (compiled and checked on first use), or None when the tier is off or unavailable (a
-    file ``unavailable-cpp`` says why: :func:`unavailable_reason`)."""
+    file ``unavailable-cpp`` says why: :func:`unavailable_reason`) or, unless ``wait``, while another process
+    builds it (then this one asks again at its next use)."""
     if not enabled():
         return None
     if _SHIM_MODULE:
@@ -479,12 +481,40 @@ def shim():
     path = shim_path(kernel_cache.cache_directory())
     if path is not None:
         module = _import(path)
-        # no compiler, a compile error or a failed check: recorded, and the C builtins serve
-        if module is None and unavailable_reason() is None and compile_or_record(path, _UNAVAILABLE,
-                                                                                 lambda: _compile(path)):
-            module = _import(path)
+        if module is None and unavailable_reason() is None:
+            with _build_lock(path, wait) as ours:
+                if not ours:  # another process is building it (a pool's workers on a fresh machine): the C
+                    return None  # builtins serve this run rather than wait 10 s or build it twice
+                module = _import(path)  # built by the process that held the lock before us
+                # no compiler, a compile error or a failed check: recorded, and the C builtins serve
+                if module is None and compile_or_record(path, _UNAVAILABLE, lambda: _compile(path)):
+                    module = _import(path)
     _SHIM_MODULE.append(module)
     return module
+
+
+@contextlib.contextmanager
+def _build_lock(path: str, wait: bool):
+    """Yields True while this process holds the shim's build lock (a file beside its directory; taken at once,
+    or with ``wait`` when the other process lets it go), False when another process holds it and ``wait`` is
+    False; True where files cannot be locked (Windows)."""
+    try:
+        import fcntl
+    except ImportError:
+        yield True
+        return
+    directory = os.path.dirname(os.path.dirname(path))
+    os.makedirs(directory, mode=0o700, exist_ok=True)
+    with open(os.path.join(directory, os.path.basename(os.path.dirname(path)) + ".lock"), "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def _import(path: str):

@@ -19,8 +19,15 @@ try:
 except ImportError:
     HAVE_PYBIND11 = False
 
-needs_tier = pytest.mark.skipif(not HAVE_PYBIND11 or kernel_cpp.shim() is None,
-                                reason=f"the C++ tier is unavailable here: {kernel_cpp.unavailable_reason()}")
+@pytest.fixture
+def tier():
+    """The shim, built before the test (or waited for while another test process builds it: on a fresh cache
+    the first user builds it, about 10 s of g++); the test is skipped where the tier is unavailable."""
+    if not HAVE_PYBIND11 or kernel_cpp.shim(wait=True) is None:
+        pytest.skip(f"the C++ tier is unavailable here: {kernel_cpp.unavailable_reason()}")
+
+
+needs_tier = pytest.mark.usefixtures("tier")
 
 
 def _flux_kernels(case):
@@ -274,3 +281,27 @@ def test_the_tier_is_off_by_its_switch_or_without_pybind11(monkeypatch):
     f, _ = exudyn_flux_form_functions(kern, np.zeros(3), [None], None, state=new_state(0.3))
     assert kernel_native.user_function_tier(f) == "c"
     assert "pybind11" in kernel_cpp.unavailable_reason()
+
+
+def test_while_another_process_builds_the_shim_the_builtins_serve_and_the_next_use_asks_again(monkeypatch, tmp_path):
+    """A pool's workers on a fresh cache: the one that holds the build lock builds the shim (about 10 s of
+    g++); the others neither wait nor build it again, their runs take the C builtins, and they look again at
+    their next run."""
+    if not HAVE_PYBIND11:
+        pytest.skip("pybind11 is not installed")
+    fcntl = pytest.importorskip("fcntl")
+    monkeypatch.setenv("GEARSIG_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(kernel_cpp, "_SHIM_MODULE", [])
+    monkeypatch.setattr(kernel_cpp, "_compile", lambda path: pytest.fail("built while another process builds"))
+    path = kernel_cpp.shim_path(str(tmp_path))
+    os.makedirs(os.path.dirname(os.path.dirname(path)), mode=0o700, exist_ok=True)
+    lock = os.path.join(os.path.dirname(os.path.dirname(path)), os.path.basename(os.path.dirname(path)) + ".lock")
+    with open(lock, "a") as other:  # another open file: its lock excludes ours as another process's would
+        fcntl.flock(other, fcntl.LOCK_EX)
+        assert kernel_cpp.shim() is None
+        assert kernel_cpp._SHIM_MODULE == []  # not remembered as unavailable
+        assert kernel_cpp.unavailable_reason() is None
+    built = []
+    monkeypatch.setattr(kernel_cpp, "_compile", lambda path: built.append(path))
+    kernel_cpp.shim()  # the lock is free: this process builds it (here: the stand-in records the call)
+    assert built == [path]
