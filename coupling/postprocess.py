@@ -22,7 +22,7 @@ from electrical.grid import phase_voltages
 from electrical.machine import currents as machine_currents
 from electrical.machine import electromagnetic_torque_from_flux
 from mbs_models.gearbox import describe_chain, stage_prefix
-from mbs_models.kernel_cache import has_c_builtins
+from mbs_models.kernel_cache import compiles_series
 
 from .config import dump_config
 from .diagnosis import RunDiverged
@@ -297,7 +297,7 @@ def post_process(mbs, params: DrivetrainParameters, protocol: RunProtocol, items
 
 def _compiled_kernels_ran(stages) -> bool:
     """True when a stage ran on compiled kernels (then the post-processing's series are compiled too)."""
-    return any(has_c_builtins(getattr(st.extra.get("kernels"), "backend", None)) for st in stages
+    return any(compiles_series(getattr(st.extra.get("kernels"), "backend", None)) for st in stages
                if isinstance(getattr(st, "extra", None), dict))
 
 

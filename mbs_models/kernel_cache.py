@@ -53,9 +53,10 @@ def resolve_backend(choice: str) -> str | None:
 
     The backends: 'numba' compiles every generated function (about 2 s a new law, then cached); 'python'
     runs the generated text as it is; 'c' runs it as Python too, except the parts that
-    :mod:`mbs_models.kernel_native` translates to C (the step's user functions of the flux form and the
-    parallel pairs, and the post-processing's per-sample series), which the interpreter's own C compiler
-    builds (about 0.3 s a law, cached; no numba; where no compiler is found, Python serves).
+    :mod:`mbs_models.kernel_native` translates to C for the connectors' user functions (the flux form's, the
+    parallel pairs', a stage's), which the interpreter's own C compiler builds (about 0.5 s a module, cached;
+    no numba; where no compiler is found, Python serves); its post-processing stays in numpy
+    (:func:`compiles_series`).
 
     The environment variable GEARSIG_AUTO_KERNELS = 'python' or 'c' makes 'auto' take that backend even
     with numba installed: where runs are so short that compiling a new law with numba costs more than it
@@ -79,9 +80,16 @@ def resolve_backend(choice: str) -> str | None:
 
 
 def has_c_builtins(backend: str | None) -> bool:
-    """True when runs on ``backend`` take the generated text's C builtins where :mod:`mbs_models.kernel_native`
-    has them ('numba' and 'c'; 'python' stays plain Python throughout)."""
+    """True when runs on ``backend`` take the generated text's C builtins for the connectors' user functions
+    where :mod:`mbs_models.kernel_native` has them ('numba' and 'c'; 'python' stays plain Python throughout)."""
     return backend in ("numba", "c")
+
+
+def compiles_series(backend: str | None) -> bool:
+    """True when the post-processing's per-sample series (the mesh histories, T_em and the currents) are
+    compiled too: on 'numba' only. 'c' is for short runs, where numpy computes them in milliseconds and
+    compiling each would take about 0.5 s (two of a run's four C modules)."""
+    return backend == "numba"
 
 
 def _refuse(path: str, rule: str):

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .kernel_cache import has_c_builtins
+from .kernel_cache import compiles_series
 from .kinematics import MeshHistory, StageMeshLaw, mesh_deflections_and_forces
 from .parameters import GearboxParameters
 from .validation import ParameterError
@@ -150,7 +150,7 @@ class PlanetaryStageItems:
             return planar_mesh_deflections_and_forces(self.law, q, w, t)
         t, q, w = self.coordinates(mbs)
         kern = self.extra.get("kernels")
-        if kern is not None and has_c_builtins(kern.backend):  # compiled kernels ran: the compiled history too
+        if kern is not None and compiles_series(kern.backend):  # compiled kernels ran: the compiled history too
             from .kernel_history import compiled_mesh_history
             history = compiled_mesh_history(self.law, self.reference_speeds, self.node_ring is not None, t,
                                             *self.extra["_deviations"])

@@ -201,12 +201,9 @@ def test_a_run_on_the_c_backend_is_the_python_backends_to_the_bit():
     protocol = dict(settle_time=0.0, record_time=0.2, resolution=5.0)
     runs = {k: run_drivetrain(PAPER, RunProtocol(kernels=k, **protocol)) for k in ("c", "python")}
     assert {k: r.metadata["solver_statistics"]["kernels"] for k, r in runs.items()} == {"c": "c", "python": "python"}
-    for signal in ("T_em", "i_sa", "omega_sun"):
+    # the post-processing is numpy's on both (mbs_models.kernel_cache.compiles_series): the mesh forces too
+    for signal in ("T_em", "i_sa", "omega_sun", "F_sp0", "F_rp2"):
         assert np.array_equal(runs["c"].series[signal], runs["python"].series[signal]), signal
-    # the mesh force comes from the compiled history on 'c' and from numpy on 'python': a deflection is a
-    # small difference of large angles, so their roundings differ by up to about 1e-16 × angle / deflection
-    force_c, force_python = runs["c"].series["F_sp0"], runs["python"].series["F_sp0"]
-    assert np.max(np.abs(force_c - force_python)) <= 1e-8 * np.max(np.abs(force_python))
     assert [(l.name, round(l.level_db, 2)) for l in runs["c"].lines] == \
         [(l.name, round(l.level_db, 2)) for l in runs["python"].lines]
 
