@@ -255,7 +255,9 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
     """The kernel form's step split into Exudyn's C++, the crossings into Python and the Python bodies and glue,
     by stand-ins (:func:`_kernel_form_run`, rounds interleaved, medians): crossings = the stand-in run with a
     second stand-in connector on the same nodes minus the stand-in run (one more set of the same crossings);
-    C++ = the stand-in run minus the crossings; bodies and glue = the full run minus the stand-in run.
+    C++ = the stand-in run minus the crossings (both differences taken within each round, then their median);
+    bodies and glue = the full run minus the stand-in run. ``resolved`` is False when a part comes out
+    negative or smaller than the rounds' spread: the machine's noise, not a split.
     (Removing the user functions instead is no floor: Exudyn then differentiates the connector numerically.)
     The bodies alone (the compiled kernels called on the recorded inputs, times their calls per step) split the
     last part into the kernels and the Python glue around them (argument unpacking, the counter, the
@@ -303,12 +305,21 @@ def kernel_form_split(spec: dict, seconds: float = 0.1, rounds: int = 3) -> dict
                     kern.jacobian(t, *q, *q_t, a, b, *kern.arguments, *voltage, matrix)
             best = min(best, (time.perf_counter() - start) / len(args_list))
         body[name] = 1e6 * best * last["calls_per_step"][name]
-    crossings = med["stand-in x2"] - med["stand-in"]
+    # the differences within each round, then their median: the machine's speed drifts between rounds (a busy
+    # hour moved the medians' difference by 10 µs), much less between a round's consecutive runs
+    per_round = [(x2["us_per_step"] - one["us_per_step"], 2 * one["us_per_step"] - x2["us_per_step"])
+                 for one, x2 in zip(runs["stand-in"], runs["stand-in x2"])]
+    crossings = statistics.median(c for c, _ in per_round)
+    cpp_part = statistics.median(c for _, c in per_round)
+    spread = max(max(r["us_per_step"] for r in v) - min(r["us_per_step"] for r in v) for v in runs.values())
     tier = user_function_tier(runs["full"][-1]["functions"]["force"])
     direct = {}
     if "builtins" in med:  # the C++ tier: no crossing for the force calls, the Jacobian's object return left
         direct = {"builtins_us_per_step": med["builtins"], "direct_saving_us_per_step": med["builtins"] - med["full"]}
-    return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": med["stand-in"] - crossings, "tier": tier,
+    return {"form": "kernel", "us_per_step": med["full"], "cpp_us_per_step": cpp_part, "tier": tier,
+            "rounds_spread_us_per_step": spread,
+            # a part that comes out negative, or smaller than the rounds' spread, is the machine's noise
+            "resolved": cpp_part > 0 and crossings > 0 and spread < min(cpp_part, crossings),
             **direct,
             "crossings_us_per_step": crossings, "python_us_per_step": med["full"] - med["stand-in"],
             "kernel_bodies_us_per_step": body, "calls_per_step": last["calls_per_step"],
@@ -430,6 +441,12 @@ def machine() -> str:
     return f"{model}, {os.cpu_count()} logical CPUs (nproc), Python {platform.python_version()}"
 
 
+def _print_split_noise(split: dict) -> None:
+    if not split.get("resolved", True):
+        print(f"    (this split is not resolved: its short runs spread by {split['rounds_spread_us_per_step']:.1f} µs a "
+              f"step between rounds, as much as the parts themselves: run it again on a quieter machine)")
+
+
 def print_split(r: dict) -> None:
     split = r.get("split")
     if not split:
@@ -446,6 +463,7 @@ def print_split(r: dict) -> None:
               f"{split['crossings_us_per_step']:4.1f}); the builtins alone, called on recorded inputs: "
               + ", ".join(f"{k} {v:.1f} ({split['calls_per_step'][k]:.2f} calls)" for k, v in bodies.items())
               + f" [kernels: {split['kernels']}; Newton/step full {split['newton_per_step']['full']:.2f}]")
+        _print_split_noise(split)
         return
     if split.get("form") == "kernel":
         bodies = split["kernel_bodies_us_per_step"]
@@ -458,6 +476,7 @@ def print_split(r: dict) -> None:
               + ", ".join(f"{k} {v:.1f} ({split['calls_per_step'][k]:.2f} calls)" for k, v in bodies.items())
               + f") [kernels: {split['kernels']}; Newton/step full {split['newton_per_step']['full']:.2f}, "
               f"stand-ins {split['newton_per_step']['stand-in']:.2f}]")
+        _print_split_noise(split)
         return
     total = 1e6 * r["solve_wall_s"] / r["steps"]
     parts = {k: split[k]["us_per_step"] for k in ("force", "jacobian", "pre_step") if k in split}
