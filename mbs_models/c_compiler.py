@@ -29,10 +29,28 @@ class CompilerUnavailable(RuntimeError):
     """No C compiler to build an extension module with (the reason is the message)."""
 
 
-def extension_command(c_file: str, target: str, extra_flags: tuple[str, ...] = ()) -> list[str]:
+def cxx_compiler() -> list[str]:
+    """The C++ compiler and its flags: ``$CXX``, else the interpreter's build's, else c++, g++ or clang++ on the
+    PATH; :class:`CompilerUnavailable` when there is none."""
+    for candidate in (os.environ.get("CXX"), sysconfig.get_config_var("CXX"), "c++", "g++", "clang++"):
+        if candidate:
+            words = shlex.split(candidate)
+            if shutil.which(words[0]):
+                return words
+    raise CompilerUnavailable("no C++ compiler (set CXX, or install g++)")
+
+
+def extension_command(c_file: str, target: str, extra_flags: tuple[str, ...] = (), cxx: bool = False,
+                      include_dirs: tuple[str, ...] = ()) -> list[str]:
     """The compiler call that builds ``c_file`` into the extension module ``target``:
-    ``LDSHARED CCSHARED -O2 -I<include> extra_flags c_file -o target``. Raises :class:`CompilerUnavailable`
-    when the interpreter names no compiler for shared objects or that compiler is not on the PATH."""
+    ``LDSHARED CCSHARED -O2 -I<include> -I<include_dirs> extra_flags c_file -o target``; with ``cxx`` the
+    C++ compiler (:func:`cxx_compiler`) with ``-shared -fPIC`` in place of LDSHARED and CCSHARED (and, on
+    macOS, Python's symbols left to the loader). Raises :class:`CompilerUnavailable` when the interpreter
+    names no compiler for shared objects or that compiler is not on the PATH."""
+    includes = ["-I" + d for d in (sysconfig.get_paths()["include"], *include_dirs)]
+    if cxx:
+        loader = ["-undefined", "dynamic_lookup"] if sys.platform == "darwin" else []
+        return [*cxx_compiler(), "-shared", "-fPIC", "-O2", *includes, *extra_flags, c_file, *loader, "-o", target]
     if sys.platform == "win32":
         raise CompilerUnavailable("sysconfig names no C compiler on Windows")
     ldshared = sysconfig.get_config_var("LDSHARED")
@@ -42,14 +60,15 @@ def extension_command(c_file: str, target: str, extra_flags: tuple[str, ...] = (
     if shutil.which(command[0]) is None:
         raise CompilerUnavailable(f"the C compiler {command[0]!r} (sysconfig LDSHARED) is not on the PATH")
     command += shlex.split(sysconfig.get_config_var("CCSHARED") or "")
-    return [*command, "-O2", "-I" + sysconfig.get_paths()["include"], *extra_flags, c_file, "-o", target]
+    return [*command, "-O2", *includes, *extra_flags, c_file, "-o", target]
 
 
-def build_extension(c_file: str, target: str, extra_flags: tuple[str, ...] = ()) -> None:
-    """Compile and link ``c_file`` into ``target`` (see :func:`extension_command`); raises
-    :class:`CompilerUnavailable` without a compiler and RuntimeError with the compiler's last output lines
-    when the build fails."""
-    command = extension_command(c_file, target, extra_flags)
+def build_extension(c_file: str, target: str, extra_flags: tuple[str, ...] = (), cxx: bool = False,
+                    include_dirs: tuple[str, ...] = ()) -> None:
+    """Compile and link ``c_file`` (C, or C++ with ``cxx``) into ``target`` (see :func:`extension_command`);
+    raises :class:`CompilerUnavailable` without a compiler and RuntimeError with the compiler's last output
+    lines when the build fails."""
+    command = extension_command(c_file, target, extra_flags, cxx, include_dirs)
     try:
         done = subprocess.run(command, capture_output=True, text=True, timeout=COMPILE_TIMEOUT_S,
                               cwd=os.path.dirname(os.path.abspath(c_file)))

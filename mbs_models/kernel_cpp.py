@@ -328,24 +328,12 @@ def shim_path(cache: str) -> str | None:
     return os.path.join(cache, "cpp", name, SHIM_NAME + importlib.machinery.EXTENSION_SUFFIXES[0])
 
 
-def _compiler() -> list[str]:
-    """The C++ compiler: $CXX, else Python's own build's, else c++ or g++ on the path."""
-    import shutil
-    import sysconfig
-    for candidate in (os.environ.get("CXX"), sysconfig.get_config_var("CXX"), "c++", "g++", "clang++"):
-        if candidate:
-            words = candidate.split()
-            if shutil.which(words[0]):
-                return words
-    raise RuntimeError("no C++ compiler (set CXX, or install g++)")
-
-
 def _compile(path: str) -> None:
-    import subprocess
-    import sysconfig
-
+    """Build the shim into ``path`` by the C++ compiler (:func:`mbs_models.c_compiler.build_extension`) with
+    Exudyn's internals id, checked by :func:`_verify` before it is moved into place."""
     import pybind11
 
+    from . import c_compiler
     from .kernel_native import build_module
     versions = _versions()
 
@@ -354,15 +342,9 @@ def _compile(path: str) -> None:
         with open(source, "w") as f:
             f.write(_SHIM)
         staged = os.path.join(build, os.path.basename(path))
-        includes = [pybind11.get_include(), sysconfig.get_paths()["include"]]
-        # an extension module: Python's own symbols are resolved when it is loaded (macOS must be told)
-        loader = ["-undefined", "dynamic_lookup"] if sys.platform == "darwin" else []
-        command = [*_compiler(), "-O2", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden", "-w",
-                   "-ffp-contract=off", *_internals_macros(versions["internals"]),
-                   *(f"-I{i}" for i in includes), source, *loader, "-o", staged]
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise RuntimeError(f"the C++ compiler failed: {' '.join(command[:2])}: {done.stderr.strip()[-400:]}")
+        flags = ("-std=c++17", "-fvisibility=hidden", "-w", "-ffp-contract=off",
+                 *_internals_macros(versions["internals"]))
+        c_compiler.build_extension(source, staged, flags, cxx=True, include_dirs=(pybind11.get_include(),))
         return staged
     build_module(path, "cpp-build-", make, check=_verify)
 

@@ -257,7 +257,8 @@ def test_a_failed_build_leaves_the_builtins_and_says_why(monkeypatch, tmp_path):
         pytest.skip("pybind11 is not installed: the tier is off for that reason (checked below)")
     monkeypatch.setenv("GEARSIG_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(kernel_cpp, "_SHIM_MODULE", [])
-    monkeypatch.setattr(kernel_cpp, "_compiler", lambda: (_ for _ in ()).throw(RuntimeError("no C++ compiler")))
+    from mbs_models import c_compiler
+    monkeypatch.setattr(c_compiler, "cxx_compiler", lambda: (_ for _ in ()).throw(RuntimeError("no C++ compiler")))
     from test_kernel_native import _kernels
     kern = dataclasses.replace(_kernels("machine alone"), backend="numba")
     f, _ = exudyn_flux_form_functions(kern, np.zeros(3), [None], None, state=new_state(0.3))
